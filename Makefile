@@ -1,0 +1,43 @@
+# Two commands do all set-up on a fresh machine: `make demo` and `make test`.
+# `make compat` proves compatibility with the real LeRobot 0.6.1 (Python 3.12 venv, built once).
+
+PYTHON ?= python3.11
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+
+LEROBOT_VENV := .venv-lerobot
+LEROBOT_STAMP := $(LEROBOT_VENV)/.installed
+PYTHON312 ?= $(shell pyenv root 2>/dev/null)/versions/3.12.1/bin/python
+
+.PHONY: demo test compat bench clean
+
+# Stale when pyproject.toml changes: the venv is rebuilt from scratch.
+$(STAMP): pyproject.toml
+	rm -rf $(VENV)
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q torch==2.13.0
+	$(PY) -m pip install -q -e ".[test]"
+	touch $(STAMP)
+
+$(LEROBOT_STAMP):
+	rm -rf $(LEROBOT_VENV)
+	$(PYTHON312) -m venv $(LEROBOT_VENV)
+	$(LEROBOT_VENV)/bin/python -m pip install -q "lerobot[dataset]==0.6.1"
+	touch $(LEROBOT_STAMP)
+
+demo: $(STAMP)
+	$(VENV)/bin/lola-data demo --out build/demo
+
+test: $(STAMP)
+	$(PY) -m pytest -q
+
+compat: $(STAMP) $(LEROBOT_STAMP)
+	LEROBOT_PYTHON=$(abspath $(LEROBOT_VENV))/bin/python $(PY) -m pytest -q tests/compat -o addopts=""
+
+bench: $(STAMP) $(LEROBOT_STAMP)
+	LEROBOT_PYTHON=$(abspath $(LEROBOT_VENV))/bin/python $(PY) benchmarks/bench_writer.py
+
+clean:
+	rm -rf $(VENV) $(LEROBOT_VENV) build

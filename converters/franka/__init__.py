@@ -1,0 +1,1 @@
+"""Converter for franka sources: not implemented yet (see `lola-data convert franka --help`)."""

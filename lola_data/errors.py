@@ -1,0 +1,43 @@
+"""The one exception hierarchy behind lola-data's one-line CLI errors.
+
+Every error a user can cause (bad input, a broken store, a bad spec) is a `LolaDataError`
+whose message already names the file, episode, frame or field at fault. The CLI prints
+`lola-data: error: <message>` and exits non-zero; nothing else is caught there.
+"""
+
+from __future__ import annotations
+
+
+class LolaDataError(Exception):
+    """Base of every error lola-data raises on purpose."""
+
+    exit_code = 1
+
+
+class StoreError(LolaDataError):
+    """The store on disk is missing, unreadable or inconsistent."""
+
+
+class ValidationError(StoreError):
+    """`validate` found a violated invariant (the message names the first one)."""
+
+
+class FrameError(LolaDataError):
+    """An episode handed to the writer does not match the dataset's features."""
+
+    def __init__(self, episode: str, feature: str, problem: str, frame: int | None = None):
+        where = f"episode {episode!r}"
+        if frame is not None:
+            where += f", frame {frame}"
+        super().__init__(f"{where}, feature {feature!r}: {problem}")
+        self.episode, self.frame, self.feature = episode, frame, feature
+
+
+class SchemaMismatchError(StoreError):
+    """A writer's features or fps differ from those of the dataset it appends to."""
+
+
+class NotImplementedYet(LolaDataError):
+    """A command that a later issue owns; it says so and exits with status 2."""
+
+    exit_code = 2
