@@ -10,7 +10,7 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
-from conftest import FPS, small_episode, small_features
+from helpers import FPS, small_episode, small_features
 from lola_data.store import DatasetSchema, DatasetWriter, episode_key
 
 SCHEMA = replace(DatasetSchema(fps=FPS, features=small_features()), data_file_mb=0.003, video_file_mb=0.02)

@@ -6,7 +6,7 @@ import json
 import subprocess
 import sys
 
-from conftest import write_dataset
+from helpers import write_dataset
 
 
 def _cli(*args):

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from conftest import small_episode
+from helpers import small_episode
 from kill_target import SCHEMA, length_of
 from lola_data.store import DatasetReader, validate_dataset
 from lola_data.store.seal import read_ledger

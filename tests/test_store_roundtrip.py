@@ -9,7 +9,7 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from conftest import FPS, psnr, small_episode, write_dataset
+from helpers import FPS, psnr, small_episode, write_dataset
 from lola_data.errors import SchemaMismatchError
 from lola_data.store import DatasetReader, DatasetWriter, Store, episode_key, validate_dataset
 from lola_data.store.features import FeatureSet

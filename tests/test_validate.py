@@ -7,7 +7,7 @@ import shutil
 
 import pytest
 
-from conftest import write_dataset
+from helpers import write_dataset
 from lola_data.errors import ValidationError
 from lola_data.store import validate_dataset
 

@@ -7,7 +7,7 @@ import hashlib
 import numpy as np
 import pytest
 
-from conftest import small_episode, write_dataset
+from helpers import small_episode, write_dataset
 from lola_data.errors import FrameError
 from lola_data.store import DatasetWriter, validate_dataset
 
