@@ -22,6 +22,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 $(LEROBOT_STAMP):
+	@test -x "$(PYTHON312)" || { echo "make compat needs Python 3.12 (pyenv 3.12.1); set PYTHON312=/path/to/python3.12" >&2; exit 1; }
 	rm -rf $(LEROBOT_VENV)
 	$(PYTHON312) -m venv $(LEROBOT_VENV)
 	$(LEROBOT_VENV)/bin/python -m pip install -q "lerobot[dataset]==0.6.1"

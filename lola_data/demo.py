@@ -12,13 +12,26 @@ import shutil
 import time
 from pathlib import Path
 
+import cv2
+import numpy as np
 from tqdm import tqdm
 
 from lola_data import synthetic
+from lola_data.store.reader import DatasetReader
 from lola_data.store.seal import DatasetSchema
 from lola_data.store.summary import render
 from lola_data.store.validate import validate_store
 from lola_data.store.writer import DatasetWriter, episode_key
+
+
+def _camera_sheet(root: Path, path: Path, length: int) -> Path:
+    """One row per camera: frames of episode 0 decoded from the store's mp4 files."""
+    reader = DatasetReader(root)
+    picks = np.linspace(0, length - 1, 5).astype(int)
+    rows = [np.concatenate(list(reader.video_frames(0, key, picks)), axis=1) for key in reader.features.video_keys]
+    cv2.imwrite(str(path), cv2.cvtColor(np.concatenate(rows, axis=0), cv2.COLOR_RGB2BGR))
+    reader.close()
+    return path
 
 
 def run(out: Path, episodes: int = 12, length: int = 40, seed: int = 0) -> dict:
@@ -47,6 +60,8 @@ def run(out: Path, episodes: int = 12, length: int = 40, seed: int = 0) -> dict:
     print(f"      valid: {json.dumps(summary)}")
     print("[3/3] inspect")
     print(render(store))
+    sheet = _camera_sheet(store / "demo_synthetic", reports / "cameras.png", length)
+    print(f"camera views read back from the store: {sheet}")
     report = {"store": str(store), "write_seconds": round(write_s, 3), "frames": frames, "validate": summary}
     (reports / "demo.json").write_text(json.dumps(report, indent=2))
     print(f"report: {reports / 'demo.json'}")

@@ -107,7 +107,7 @@ def stream_facts(path: Path) -> dict:
     with av.open(str(path)) as c:
         s = c.streams.video[0]
         return {"video.height": s.height, "video.width": s.width,
-                "video.codec": s.codec_context.codec.canonical_name if hasattr(s.codec_context.codec, "canonical_name") else s.codec_context.name,
+                "video.codec": s.codec_context.codec.canonical_name,
                 "video.pix_fmt": s.codec_context.pix_fmt, "video.fps": int(s.base_rate or s.average_rate),
                 "video.channels": 3, "has_audio": bool(c.streams.audio)}
 
