@@ -188,17 +188,18 @@ class FeatureSet:
 # --- checking what the writer is given --------------------------------------------------------
 
 def _check_array(episode: str, f: Feature, value: Any, frame: int | None) -> np.ndarray:
+    """One frame's value of one feature; [1] features may be given as plain scalars."""
     arr = np.asarray(value)
-    want_shape = f.shape if f.is_visual else (f.shape if f.shape != (1,) else None)
     if f.is_visual:
         if arr.dtype != np.uint8:
             raise FrameError(episode, f.key, f"expected uint8 HWC RGB, got dtype {arr.dtype}", frame)
     elif f.dtype != "string" and arr.dtype != np.dtype(f.dtype):
         raise FrameError(episode, f.key, f"expected dtype {f.dtype}, got {arr.dtype}", frame)
-    if want_shape is not None and arr.shape != want_shape:
-        raise FrameError(episode, f.key, f"expected shape {list(want_shape)}, got {list(arr.shape)}", frame)
-    if want_shape is None and f.dtype != "string" and arr.shape not in ((), (1,)):
-        raise FrameError(episode, f.key, f"expected a scalar, got shape {list(arr.shape)}", frame)
+    if f.shape == (1,) and not f.is_visual:
+        if f.dtype != "string" and arr.shape not in ((), (1,)):
+            raise FrameError(episode, f.key, f"expected a scalar, got shape {list(arr.shape)}", frame)
+    elif arr.shape != f.shape:
+        raise FrameError(episode, f.key, f"expected shape {list(f.shape)}, got {list(arr.shape)}", frame)
     if arr.dtype.kind == "f" and not np.all(np.isfinite(arr)):
         raise FrameError(episode, f.key, "contains NaN or inf", frame)
     return arr
