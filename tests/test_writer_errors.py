@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import hashlib
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from helpers import small_episode, write_dataset
-from lola_data.errors import FrameError
-from lola_data.store import DatasetWriter, validate_dataset
+from lola_data.errors import FrameError, StoreError
+from lola_data.store import DatasetWriter, VideoEncoding, validate_dataset
 
 
 def _digest(root):
@@ -79,3 +80,15 @@ def test_empty_episode_and_missing_task(store_with_two, schema):
             w.add_episode("empty", {k: v[:0] for k, v in cols.items()}, [])
         with pytest.raises(FrameError, match="frame 2, feature 'task'"):
             w.add_episode("notask", cols, ["a", "b", "", "d"])
+
+
+def test_encoder_failure_is_one_line_and_leaves_nothing_staged(tmp_path, schema):
+    broken = replace(schema, video=VideoEncoding(pix_fmt="no_such_format"))
+    cols, tasks = small_episode(schema.features, 0, 0, 4)
+    w = DatasetWriter(tmp_path, "ds", broken)
+    with pytest.raises(StoreError, match="episode 'e0' could not be staged") as err:
+        w.add_episode("e0", cols, tasks)
+    assert "\n" not in str(err.value)
+    assert list((tmp_path / ".staging/ds/episodes").iterdir()) == []
+    w.close()
+    assert not (tmp_path / "ds").exists()

@@ -48,10 +48,17 @@ def atomic_write_json(path: Path, obj: Any) -> None:
 
 
 def fsync_tree(root: Path) -> None:
-    """Flush every regular file and directory under root (new files only need this once)."""
+    """Flush every new file and every directory under root.
+
+    A file with more than one link is a hard link to a file of an earlier snapshot, flushed
+    when it was first written; only its directory entry is new, and fsync_dir covers that.
+    """
     for dirpath, _dirnames, filenames in os.walk(root):
         for name in filenames:
-            fd = os.open(os.path.join(dirpath, name), os.O_RDONLY)
+            path = os.path.join(dirpath, name)
+            if os.stat(path).st_nlink > 1:
+                continue
+            fd = os.open(path, os.O_RDONLY)
             try:
                 os.fsync(fd)
             finally:

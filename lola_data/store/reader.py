@@ -100,9 +100,12 @@ class DatasetReader:
         return EpisodeInfo(episode_index, r["length"], list(r["tasks"]), r["dataset_from_index"], r)
 
     def episode_stats(self, episode_index: int) -> dict:
+        """Per-episode stats, read from the one episodes file that holds this episode's row."""
+        loc = self.episode(episode_index).row
+        path = self.root / layout.EPISODES_PATH.format(chunk_index=loc["meta/episodes/chunk_index"],
+                                                       file_index=loc["meta/episodes/file_index"])
+        row = pq.read_table(path, filters=[("episode_index", "==", episode_index)]).to_pylist()[0]
         keys = [f.key for f in self.features.all if f.dtype != "string"]
-        table = md.read_episodes(self.root, with_stats=True)
-        row = table.slice(episode_index, 1).to_pylist()[0]
         return md.stats_from_row(row, keys)
 
     # --- frame columns ------------------------------------------------------------------------

@@ -19,11 +19,13 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
+import av
 import cv2
 import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from lola_data.errors import StoreError
 from lola_data.store import stats as st
 from lola_data.store.atomic import fsync_dir, fsync_tree
 from lola_data.store.features import FeatureSet
@@ -96,13 +98,12 @@ def _frames_table(features: FeatureSet, columns: dict[str, np.ndarray], tasks: l
     return pa.Table.from_arrays(arrays, schema=pa.schema(fields))
 
 
-def episode_stats(features: FeatureSet, columns: dict[str, np.ndarray], fps: int) -> dict[str, st.Stats]:
+def episode_stats(features: FeatureSet, columns: dict[str, np.ndarray], length: int, fps: int) -> dict[str, st.Stats]:
     out: dict[str, st.Stats] = {}
     for f in features.user:
         if f.dtype == "string":
             continue
         out[f.key] = st.image_stats(columns[f.key]) if f.is_visual else st.vector_stats(columns[f.key])
-    length = len(next(iter(columns.values())))
     frame_index = np.arange(length)
     out["timestamp"] = st.vector_stats((frame_index / fps).astype(np.float32))
     out["frame_index"] = st.vector_stats(frame_index)
@@ -120,7 +121,7 @@ def stage_episode(root: Path, key: str, features: FeatureSet, columns: dict[str,
     tmp.mkdir(parents=True)
     try:
         videos = [pool.submit(encode_segment, columns[k], tmp / f"{k}.mp4", fps, encoding) for k in features.video_keys]
-        stats_job = pool.submit(episode_stats, features, columns, fps)
+        stats_job = pool.submit(episode_stats, features, columns, len(tasks), fps)
         pq.write_table(_frames_table(features, columns, tasks, fps, pool), tmp / FRAMES)
         for job in videos:
             job.result()
@@ -136,6 +137,9 @@ def stage_episode(root: Path, key: str, features: FeatureSet, columns: dict[str,
             shutil.rmtree(tmp)  # another process staged the same key first
             return None
         fsync_dir(episodes)
+    except (av.FFmpegError, OSError, ValueError) as exc:  # encoder or disk, not the frames (checked before)
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise StoreError(f"{episodes}: episode {key!r} could not be staged ({exc})") from exc
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise

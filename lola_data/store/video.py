@@ -155,6 +155,7 @@ class VideoFrameReader:
         s = c.streams.video[0]
         want = np.round(ts * fps).astype(np.int64)  # frame numbers in the file
         unique = np.unique(want)
+        wanted = set(unique.tolist())
         first = Fraction(int(unique[0]), fps)
         c.seek(max(0, int(first / s.time_base) - 1), stream=s, backward=True, any_frame=False)
         got: dict[int, np.ndarray] = {}
@@ -165,7 +166,7 @@ class VideoFrameReader:
             k = int(round(float(frame.pts * s.time_base) * fps))
             if k in got or k < unique[0]:
                 continue
-            if np.any(unique == k):
+            if k in wanted:
                 got[k] = frame.to_ndarray(format="rgb24")
             if k >= last:
                 break
