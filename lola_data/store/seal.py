@@ -210,7 +210,12 @@ def _write_new_files(nxt: Path, snap: _Snapshot, schema: DatasetSchema, fresh: l
             path = nxt / layout.VIDEO_PATH.format(video_key=k, chunk_index=chunk, file_index=file)
             path.parent.mkdir(parents=True, exist_ok=True)
             concat_segments([fresh[i].video(k) for i in members], [fresh[i].length for i in members], path, schema.fps)
+    _write_metadata(nxt, snap, schema, features, fresh, rows, tasks, total_frames=first)
 
+
+def _write_metadata(nxt: Path, snap: _Snapshot, schema: DatasetSchema, features: FeatureSet,
+                    fresh: list[StagedEpisode], rows: list[dict], tasks: list[str], total_frames: int) -> None:
+    """The new episodes file, ledger, stats, tasks, info and sidecar of the next snapshot."""
     meta_chunk, meta_file = layout.next_file(*snap.last_file.get("meta", (0, -1)), schema.chunks_size)
     for row in rows:
         row["meta/episodes/chunk_index"], row["meta/episodes/file_index"] = meta_chunk, meta_file
@@ -232,12 +237,11 @@ def _write_new_files(nxt: Path, snap: _Snapshot, schema: DatasetSchema, fresh: l
         parts = ([snap.global_stats[f.key]] if f.key in snap.global_stats else []) + [r["stats"][f.key] for r in rows]
         merged[f.key] = st.aggregate(parts)
     _replace(nxt / layout.STATS_PATH, json.dumps(st.to_json(merged), indent=4).encode())
-    md_tasks = nxt / layout.TASKS_PATH
-    md_tasks.unlink(missing_ok=True)
-    md.write_tasks(md_tasks, tasks)
+    (nxt / layout.TASKS_PATH).unlink(missing_ok=True)  # hard-linked: never write through it
+    md.write_tasks(nxt / layout.TASKS_PATH, tasks)
     total_episodes = snap.total_episodes + len(fresh)
     info = md.build_info(features, fps=schema.fps, robot_type=schema.robot_type, total_episodes=total_episodes,
-                         total_frames=first, total_tasks=len(tasks), chunks_size=schema.chunks_size,
+                         total_frames=total_frames, total_tasks=len(tasks), chunks_size=schema.chunks_size,
                          data_mb=schema.data_file_mb, video_mb=schema.video_file_mb)
     _replace(nxt / layout.INFO_PATH, json.dumps(info, indent=4).encode())
     if not (nxt / layout.SOURCE_PATH).exists():

@@ -37,29 +37,25 @@ class DatasetWriter:
                  auto_seal: bool = True):
         self.store, self.name = Path(store), name
         self.stage = layout.staging_dir(self.store, name)
-        self.schema = self._agree_on_schema(schema)
+        staged = list_staged(self.stage)
+        self.schema = self._agree_on_schema(schema, staged_exist=bool(staged))
         self.auto_seal = auto_seal
         self._pool = ThreadPoolExecutor(max_workers=threads or max(2, (os.cpu_count() or 2)))
-        self._done = set(read_ledger(self.store / name).values()) | {e.key for e in list_staged(self.stage)}
+        self._done = set(read_ledger(self.store / name).values()) | {e.key for e in staged}
         self._unsealed_bytes: dict[str, int] = {}
         self.episodes_added = 0
         self.frames_added = 0
 
-    def _agree_on_schema(self, schema: DatasetSchema) -> DatasetSchema:
-        """The first writer fixes the dataset's schema; later writers must match it."""
+    def _agree_on_schema(self, schema: DatasetSchema, staged_exist: bool) -> DatasetSchema:
+        """The dataset (or, before its first seal, the staged episodes) fixes fps and features."""
         existing = self.store / self.name
-        where = str(existing)
         if (existing / layout.INFO_PATH).exists():
             info = read_info(existing)
-            if info["fps"] != schema.fps:
-                raise SchemaMismatchError(f"{where}: dataset has fps {info['fps']}, writer has {schema.fps}")
-            schema.features.check_same(FeatureSet.from_dict(info["features"]), where)
+            _require_same(schema, info["fps"], FeatureSet.from_dict(info["features"]), str(existing))
         path = self.stage / "schema.json"
-        if path.exists() and list_staged(self.stage):
+        if path.exists() and staged_exist:
             pinned = DatasetSchema.from_json(json.loads(path.read_text()))
-            if pinned.fps != schema.fps:
-                raise SchemaMismatchError(f"{path}: staged episodes have fps {pinned.fps}, writer has {schema.fps}")
-            schema.features.check_same(pinned.features, str(path))
+            _require_same(schema, pinned.fps, pinned.features, str(path))
         else:
             atomic_write_json(path, schema.to_json())
         return schema
@@ -119,6 +115,12 @@ class DatasetWriter:
     def __exit__(self, exc_type, exc, tb) -> None:
         # On an error the staged episodes stay staged; the next run seals them.
         self.close(seal_staged=exc_type is None)
+
+
+def _require_same(schema: DatasetSchema, fps: int, features: FeatureSet, where: str) -> None:
+    if fps != schema.fps:
+        raise SchemaMismatchError(f"{where}: written at fps {fps}, the writer has fps {schema.fps}")
+    schema.features.check_same(features, where)
 
 
 def episode_key(index: int, prefix: str = "") -> str:
