@@ -37,6 +37,15 @@ class SchemaMismatchError(StoreError):
     """A writer's features or fps differ from those of the dataset it appends to."""
 
 
+class SpecError(LolaDataError):
+    """A mixture spec is malformed; the message is `file:line: field: problem`."""
+
+    def __init__(self, path: str, line: int | None, field: str, problem: str):
+        where = f"{path}:{line}" if line else str(path)
+        super().__init__(f"{where}: {field}: {problem}" if field else f"{where}: {problem}")
+        self.path, self.line, self.field = path, line, field
+
+
 class NotImplementedYet(LolaDataError):
     """A command that a later issue owns; it says so and exits with status 2."""
 
