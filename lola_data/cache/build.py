@@ -1,0 +1,174 @@
+"""Build a dataset's sampling cache from its LeRobot part (videos decoded once, in order).
+
+Each episode's frames are decoded sequentially (one seek per camera per episode), resized
+to every cache size under one resize policy, and appended; numeric columns are copied into
+flat arrays. The cache is built in a temporary folder and renamed into place under the
+dataset's seal lock, so readers see the old cache or the new one, and a seal never runs
+while a cache describing the previous snapshot is being installed.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import cv2
+import numpy as np
+from tqdm import tqdm
+
+from lola_data.cache import layout
+from lola_data.cache.resize import fit
+from lola_data.errors import StoreError
+from lola_data.store import layout as store_layout
+from lola_data.store.atomic import FileLock, atomic_write_json, exchange_dirs, fsync_tree
+from lola_data.store.reader import DatasetReader, Store
+
+
+class _JpegWriter:
+    def __init__(self, paths: tuple[Path, Path], frames: int, quality: int):
+        self.blob, self.idx_path = paths
+        self.file = open(self.blob, "wb")
+        self.offsets = np.zeros(frames + 1, np.int64)
+        self.quality, self.row = quality, 0
+
+    def write(self, frames: np.ndarray) -> None:
+        for img in frames:
+            ok, buf = cv2.imencode(".jpg", cv2.cvtColor(img, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, self.quality])
+            if not ok:
+                raise StoreError(f"{self.blob}: JPEG encoding failed at frame row {self.row}")
+            self.file.write(buf.tobytes())
+            self.offsets[self.row + 1] = self.offsets[self.row] + len(buf)
+            self.row += 1
+
+    def close(self) -> None:
+        self.file.close()
+        np.save(self.idx_path, self.offsets)
+
+
+class _RawWriter:
+    def __init__(self, path: Path, frames: int, size: int):
+        self.array = np.lib.format.open_memmap(path, "w+", np.uint8, (frames, 3, size, size))
+        self.row = 0
+
+    def write(self, frames: np.ndarray) -> None:
+        self.array[self.row:self.row + len(frames)] = frames.transpose(0, 3, 1, 2)
+        self.row += len(frames)
+
+    def close(self) -> None:
+        self.array.flush()
+        del self.array
+
+
+def _camera_frames(reader: DatasetReader, key: str, episode: int, length: int) -> np.ndarray:
+    if reader.features[key].is_video:
+        return reader.video_frames(episode, key, np.arange(length))
+    return reader.frames(episode, columns=[key])[key]
+
+
+def _vector_column(reader: DatasetReader, key: str) -> int:
+    return int(reader.features[key].shape[0]) if key in reader.features else 0
+
+
+def _write(reader: DatasetReader, tmp: Path, sizes: dict[int, str], resize: str, jpeg_quality: int,
+           progress: bool) -> dict:
+    frames, episodes = reader.num_frames, reader.num_episodes
+    rows = np.array([[reader.episode(e).from_index, reader.episode(e).length] for e in range(episodes)], np.int64)
+    np.save(tmp / "episodes.npy", rows)
+    cams = {layout.camera_name(f.key): f.key for f in reader.features.user if f.is_visual}
+    writers: dict[tuple[str, int], _RawWriter | _JpegWriter] = {}
+    for cam in cams:
+        for size, fmt in sizes.items():
+            writers[cam, size] = (_RawWriter(layout.raw_path(tmp, cam, size), frames, size) if fmt == "raw" else
+                                  _JpegWriter(layout.jpeg_paths(tmp, cam, size), frames, jpeg_quality))
+    dims = {k: _vector_column(reader, k) for k in ("observation.state", "action")}
+    state = np.lib.format.open_memmap(tmp / "state.npy", "w+", np.float32, (frames, dims["observation.state"]))
+    action = np.lib.format.open_memmap(tmp / "action.npy", "w+", np.float32, (frames, dims["action"]))
+    task_index = np.lib.format.open_memmap(tmp / "task_index.npy", "w+", np.int32, (frames,))
+
+    own = {cam: DatasetReader(reader.root) for cam in cams}  # readers keep LRUs: one per thread
+
+    def one_camera(cam: str, e: int, length: int) -> None:
+        imgs = _camera_frames(own[cam], cams[cam], e, length)
+        for size in sizes:
+            writers[cam, size].write(np.stack([fit(img, size, resize) for img in imgs]))
+
+    numeric = ["task_index"] + [k for k, d in dims.items() if d]
+    with ThreadPoolExecutor(max(1, min(4, len(cams)))) as pool:  # PyAV and OpenCV release the GIL
+        for e in tqdm(range(episodes), desc=f"cache {reader.name}", unit="ep", disable=not progress):
+            start, length = (int(x) for x in rows[e])
+            if rows[e, 0] != (rows[e - 1, 0] + rows[e - 1, 1] if e else 0):
+                raise StoreError(f"{reader.root}: episode {e} does not start where episode {e - 1} ends")
+            futures = [pool.submit(one_camera, cam, e, length) for cam in cams]
+            cols = reader.frames(e, columns=numeric)
+            task_index[start:start + length] = cols["task_index"]
+            if dims["observation.state"]:
+                state[start:start + length] = cols["observation.state"]
+            if dims["action"]:
+                action[start:start + length] = cols["action"]
+            for f in futures:
+                f.result()
+    for r in own.values():
+        r.close()
+    for w in writers.values():
+        w.close()
+    for arr in (state, action, task_index):
+        arr.flush()
+    names = {k: reader.features[k].names if k in reader.features else None for k in dims}
+    return {"cameras": {cam: {"key": key, "source_shape": list(reader.features[key].shape[:2])} for cam, key in cams.items()},
+            "sizes": {str(s): f for s, f in sizes.items()}, "state_names": names["observation.state"],
+            "action_names": names["action"], "frames": frames, "episodes": episodes}
+
+
+def build_cache(dataset_root: str | Path, *, sizes: dict[int, str] | None = None, resize: str = "stretch",
+                jpeg_quality: int = layout.DEFAULT_JPEG_QUALITY, progress: bool = True, force: bool = False) -> dict:
+    """Build (or rebuild when stale) one dataset's cache; returns its manifest."""
+    root = Path(dataset_root)
+    sizes = dict(sizes or layout.DEFAULT_FORMATS)
+    for s, f in sizes.items():
+        if f not in layout.FORMATS:
+            raise StoreError(f"cache format {f!r} for size {s} is not one of {', '.join(layout.FORMATS)}")
+    store, name = root.parent, root.name
+    lock_dir = store_layout.staging_dir(store, name)
+    lock_dir.mkdir(parents=True, exist_ok=True)
+    with FileLock(lock_dir / ".lock"):  # no seal may swap the dataset while its cache is built
+        final = layout.cache_dir(root)
+        wanted = {"version": layout.VERSION, "fingerprint": layout.fingerprint(root), "resize": resize,
+                  "sizes": {str(s): f for s, f in sizes.items()}, "jpeg_quality": jpeg_quality}
+        current = final / layout.MANIFEST
+        if current.exists() and not force:
+            old = json.loads(current.read_text())
+            if all(old.get(k) == v for k, v in wanted.items()):
+                return old
+        for old_tmp in final.parent.glob(".cache-tmp-*"):
+            shutil.rmtree(old_tmp)  # an interrupted build
+        tmp = final.parent / f".cache-tmp-{time.time_ns()}"
+        tmp.mkdir(parents=True)
+        t0 = time.perf_counter()
+        reader = DatasetReader(root)
+        try:
+            manifest = wanted | _write(reader, tmp, sizes, resize, jpeg_quality, progress)
+        finally:
+            reader.close()
+        manifest["build_seconds"] = round(time.perf_counter() - t0, 3)
+        manifest["bytes"] = {p.name: p.stat().st_size for p in sorted(tmp.iterdir())}
+        atomic_write_json(tmp / layout.MANIFEST, manifest)
+        fsync_tree(tmp)
+        if final.exists():
+            exchange_dirs(tmp, final)
+            shutil.rmtree(tmp)
+        else:
+            tmp.rename(final)
+        return manifest
+
+
+def build_store_cache(store: str | Path, names: list[str] | None = None, **options) -> dict[str, dict]:
+    """Build the cache of every dataset in a store (or the named ones)."""
+    s = Store(store)
+    available = s.dataset_names()
+    for n in names or []:
+        if n not in available:
+            raise StoreError(f"{s.root}: no dataset {n!r} (has {', '.join(available) or 'none'})")
+    return {n: build_cache(s.root / n, **options) for n in (names or available)}
