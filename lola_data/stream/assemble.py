@@ -1,0 +1,97 @@
+"""Sample assembly: rows of the schedule -> one batch of LoLA samples (DESIGN.md's contract).
+
+Batches are allocated once per device batch as torch tensors (in shared memory inside a
+DataLoader worker, so handing them to the main process copies nothing) and filled in place
+through numpy views: frames go straight from the cache into the batch, and only what may be
+padding is zeroed.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+import torch
+
+from lola_data.mixture.schedule import Rows
+from lola_data.mixture.spec import SampleSpec
+from lola_data.stream.source import DatasetSource
+
+TENSOR_KEYS = ("images", "image_mask", "history", "history_mask", "history_dt", "state", "state_mask", "actions",
+               "action_mask", "dataset_index", "episode_index", "frame_index", "global_index")
+
+
+def _empty(shape: tuple, dtype: torch.dtype, shared: bool) -> torch.Tensor:
+    t = torch.empty(shape, dtype=dtype)
+    return t.share_memory_() if shared else t
+
+
+class Assembler:
+    def __init__(self, sources: Sequence[DatasetSource], sample: SampleSpec):
+        self.sources, self.sample = list(sources), sample
+
+    def allocate(self, n: int, shared: bool = False) -> dict:
+        s = self.sample
+        v, hn, h = len(s.views), s.history_frames, s.action_horizon
+        shapes = {
+            "images": ((n, v, 3, s.image_size, s.image_size), torch.uint8),
+            "image_mask": ((n, v), torch.bool),
+            "history": ((n, hn, 3, s.history_size, s.history_size), torch.uint8),
+            "history_mask": ((n, hn), torch.bool),
+            "history_dt": ((n, hn), torch.float32),
+            "state": ((n, s.state_width), torch.float32),
+            "state_mask": ((n, s.state_width), torch.bool),
+            "actions": ((n, h, s.action_width), torch.float32),
+            "action_mask": ((n, h, s.action_width), torch.bool),
+            "dataset_index": ((n,), torch.int64),
+            "episode_index": ((n,), torch.int64),
+            "frame_index": ((n,), torch.int64),
+            "global_index": ((n,), torch.int64),
+        }
+        return {k: _empty(shape, dtype, shared) for k, (shape, dtype) in shapes.items()}
+
+    def batch(self, rows: Rows, shared: bool = False) -> dict:
+        out = self.allocate(len(rows), shared)
+        views = {k: out[k].numpy() for k in TENSOR_KEYS}
+        out["instruction"], out["dataset"] = [], []
+        for b in range(len(rows)):
+            src = self.sources[int(rows.dataset[b])]
+            text = self._fill(views, b, src, int(rows.episode[b]), int(rows.frame[b]))
+            out["instruction"].append(text)
+            out["dataset"].append(src.name)
+        views["global_index"][:] = rows.global_index
+        return out
+
+    def _fill(self, o: dict, b: int, src: DatasetSource, episode: int, t: int) -> str:
+        s, cache = self.sample, src.cache
+        first, length = (int(x) for x in src.episodes[episode])
+        row = first + t
+        for v, cam in enumerate(src.slots):
+            if cam is None:
+                o["images"][b, v] = 0
+            else:
+                cache.frames(cam, s.image_size, np.array([row]), o["images"][b, v:v + 1])
+            o["image_mask"][b, v] = cam is not None
+        back = t - src.history_back
+        if src.history_camera is None:
+            o["history"][b] = 0
+            o["history_mask"][b] = False
+        else:
+            cache.frames(src.history_camera, s.history_size, first + np.maximum(back, 0), o["history"][b])
+            o["history_mask"][b] = back >= 0
+        o["history_dt"][b] = src.history_dt
+
+        ds, da = src.state_dim, src.action_dim
+        o["state"][b, ds:] = 0
+        o["state"][b, :ds] = src.state_norm.normalize(cache.state[row])
+        o["state_mask"][b] = False
+        o["state_mask"][b, :ds] = True
+
+        n = min(src.horizon, length - t)  # real actions t .. t+n-1; the rest is padding
+        o["actions"][b] = 0
+        o["actions"][b, :n, :da] = src.action_norm.normalize(cache.action[row:row + n])
+        o["action_mask"][b] = False
+        o["action_mask"][b, :n, :da] = True
+
+        o["dataset_index"][b], o["episode_index"][b], o["frame_index"][b] = src.index, episode, t
+        return src.tasks[int(cache.task_index[row])]

@@ -1,0 +1,130 @@
+"""The streaming PyTorch side: an IterableDataset of whole device batches and a DataLoader
+wrapper whose state is the step number.
+
+`make_dataloader(store, spec, global_batch_size, rank, world_size, num_workers, seed,
+start_step)` -> `LolaDataLoader`. Rank r of W gets slice r of every global batch; worker w of
+n builds steps start+w, start+w+n, ..., which torch's DataLoader hands out round-robin, so
+the main process sees steps in order whatever the worker count. `state_dict()` is the next
+step plus what identifies the stream (seed, spec fingerprint, global batch); the loader counts
+delivered batches itself, so read-ahead never leaks into a checkpoint.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Iterator
+
+import torch
+from torch.utils.data import DataLoader, IterableDataset, get_worker_info
+
+from lola_data.errors import LolaDataError
+from lola_data.mixture.bind import BoundMixture, bind
+from lola_data.mixture.schedule import Schedule
+from lola_data.mixture.spec import MixtureSpec, load_spec
+from lola_data.stream.assemble import Assembler
+from lola_data.stream.source import DatasetSource
+
+
+class StreamPlan:
+    """Spec + store + seed + global batch: the schedule and the assembler, built lazily per process."""
+
+    def __init__(self, store: str | Path, spec: MixtureSpec | str | Path, global_batch_size: int | None = None,
+                 seed: int | None = None, allow_missing: bool = False):
+        self.spec = spec if isinstance(spec, MixtureSpec) else load_spec(spec)
+        self.mixture: BoundMixture = bind(self.spec, store, allow_missing=allow_missing)
+        self.global_batch = int(global_batch_size or self.spec.batch_size)
+        self.seed = self.spec.seed if seed is None else int(seed)
+        weights = [m.target for m in self.mixture.present]
+        self.schedule = Schedule(self.mixture.episode_lengths(), weights, self.global_batch, self.seed)
+        self._assembler: Assembler | None = None
+
+    @property
+    def assembler(self) -> Assembler:
+        if self._assembler is None:
+            sources = [DatasetSource(self.mixture.store, m, self.spec.datasets.index(m.entry), self.spec.sample)
+                       for m in self.mixture.present]
+            self._assembler = Assembler(sources, self.spec.sample)
+        return self._assembler
+
+    def identity(self) -> dict:
+        return {"seed": self.seed, "spec": self.spec.fingerprint, "global_batch_size": self.global_batch,
+                "datasets": [m.store_name for m in self.mixture.present]}
+
+    def __getstate__(self) -> dict:
+        d = dict(self.__dict__)
+        d["_assembler"] = None  # caches reopen in the worker
+        return d
+
+
+class LolaStream(IterableDataset):
+    """Yields this rank's device batch of steps start, start+1, ... (or `steps` of them)."""
+
+    def __init__(self, plan: StreamPlan, rank: int = 0, world_size: int = 1, start_step: int = 0,
+                 steps: int | None = None):
+        if plan.global_batch % world_size:
+            raise LolaDataError(f"global batch {plan.global_batch} does not divide by world size {world_size}")
+        self.plan, self.rank, self.world_size = plan, rank, world_size
+        self.start_step, self.steps = start_step, steps
+
+    def __iter__(self) -> Iterator[dict]:
+        info = get_worker_info()
+        worker, workers = (info.id, info.num_workers) if info else (0, 1)
+        step = self.start_step + worker
+        end = None if self.steps is None else self.start_step + self.steps
+        while end is None or step < end:
+            rows = self.plan.schedule.rows(step, self.rank, self.world_size)
+            yield self.plan.assembler.batch(rows, shared=info is not None)
+            step += workers
+
+
+def _dist_defaults(rank: int | None, world_size: int | None) -> tuple[int, int]:
+    if torch.distributed.is_available() and torch.distributed.is_initialized():
+        return (torch.distributed.get_rank() if rank is None else rank,
+                torch.distributed.get_world_size() if world_size is None else world_size)
+    return (int(os.environ.get("RANK", 0)) if rank is None else rank,
+            int(os.environ.get("WORLD_SIZE", 1)) if world_size is None else world_size)
+
+
+class LolaDataLoader:
+    def __init__(self, plan: StreamPlan, rank: int, world_size: int, num_workers: int = 0, start_step: int = 0,
+                 steps: int | None = None, pin_memory: bool = False, prefetch_factor: int = 2):
+        self.plan, self.rank, self.world_size = plan, rank, world_size
+        self.num_workers, self.pin_memory, self.prefetch_factor = num_workers, pin_memory, prefetch_factor
+        self.step = start_step  # the next step this loader delivers
+        self.end = None if steps is None else start_step + steps
+
+    @property
+    def batch_size(self) -> int:
+        return self.plan.global_batch // self.world_size
+
+    def __iter__(self) -> Iterator[dict]:
+        remaining = None if self.end is None else max(0, self.end - self.step)
+        ds = LolaStream(self.plan, self.rank, self.world_size, self.step, remaining)
+        extra = {"prefetch_factor": self.prefetch_factor} if self.num_workers else {}
+        loader = DataLoader(ds, batch_size=None, num_workers=self.num_workers, pin_memory=self.pin_memory, **extra)
+        for batch in loader:
+            self.step += 1
+            yield batch
+
+    def state_dict(self) -> dict:
+        return {"version": 1, "step": self.step, **self.plan.identity()}
+
+    def load_state_dict(self, state: dict) -> None:
+        mine = self.plan.identity()
+        for key, value in mine.items():
+            if state.get(key) != value:
+                raise LolaDataError(f"data-loader state was saved for {key}={state.get(key)!r}, this stream has {value!r}")
+        self.step = int(state["step"])
+
+
+def make_dataloader(store: str | Path, spec: MixtureSpec | str | Path, global_batch_size: int | None = None, *,
+                    rank: int | None = None, world_size: int | None = None, num_workers: int = 0,
+                    seed: int | None = None, start_step: int = 0, steps: int | None = None,
+                    allow_missing: bool = False, pin_memory: bool = False) -> LolaDataLoader:
+    """The stream for one rank. Rank and world size default to torch.distributed (or RANK/WORLD_SIZE)."""
+    rank, world_size = _dist_defaults(rank, world_size)
+    plan = StreamPlan(store, spec, global_batch_size, seed, allow_missing)
+    if plan.global_batch % world_size:
+        raise LolaDataError(f"global batch {plan.global_batch} does not divide by world size {world_size}")
+    return LolaDataLoader(plan, rank, world_size, num_workers, start_step, steps, pin_memory)

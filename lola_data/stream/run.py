@@ -1,0 +1,143 @@
+"""`lola-data mix`: run the stream for N samples exactly as training would, count what came
+out per dataset, and write the report, the index dump and the preview."""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+from tqdm import tqdm
+
+from lola_data.errors import LolaDataError
+from lola_data.mixture.schedule import Rows
+from lola_data.store.atomic import atomic_write, atomic_write_json
+from lola_data.stream.loader import LolaDataLoader, StreamPlan
+
+
+@dataclass
+class MixOptions:
+    samples: int = 10_000
+    seed: int | None = None
+    rank: int = 0
+    world_size: int = 1
+    start_step: int = 0
+    batch_size: int | None = None  # global batch; the spec's when None
+    allow_missing: bool = False
+    index_only: bool = False
+    workers: int = 0
+    report: Path | None = None
+    dump_index: Path | None = None
+    preview: Path | None = None
+    progress: bool = True
+
+
+def _rows_of(batch: dict) -> Rows:
+    return Rows(batch["global_index"].numpy(), batch["dataset_index"].numpy(), batch["episode_index"].numpy(),
+                batch["frame_index"].numpy())
+
+
+def _max_running_deviation(plan: StreamPlan, start: int, steps: int) -> float:
+    """Largest |running count - target| of any dataset at any global batch boundary up to the last step."""
+    q = plan.schedule.quota
+    worst = 0.0
+    for s in range(start + 1, start + steps + 1):
+        worst = max(worst, float(np.abs(q.counts_before(s) - q.target(s)).max()))
+    return worst
+
+
+def run_mix(spec: str | Path, store: str | Path, opt: MixOptions) -> dict:
+    plan = StreamPlan(store, spec, opt.batch_size, opt.seed, opt.allow_missing)
+    if plan.mixture.warning:
+        print(f"lola-data: warning: {plan.mixture.warning}", file=sys.stderr)
+    if plan.global_batch % opt.world_size:
+        raise LolaDataError(f"global batch {plan.global_batch} does not divide by world size {opt.world_size}")
+    per_step = plan.global_batch // opt.world_size
+    steps = -(-opt.samples // per_step)
+    present = plan.mixture.present
+    spec_index = {plan.spec.datasets.index(m.entry): k for k, m in enumerate(present)}
+    counts = np.zeros(len(present), np.int64)
+    dump: list[Rows] = []
+    first_seen: dict[int, int] = {}
+    t0 = time.perf_counter()
+    bar = tqdm(total=opt.samples, desc="mix", unit="sample", disable=not opt.progress)
+    if opt.index_only:
+        batches = (plan.schedule.rows(s, opt.rank, opt.world_size) for s in range(opt.start_step, opt.start_step + steps))
+    else:
+        loader = LolaDataLoader(plan, opt.rank, opt.world_size, opt.workers, opt.start_step, steps)
+        batches = (_rows_of(b) for b in loader)
+    done = 0
+    for rows in batches:
+        take = min(len(rows), opt.samples - done)
+        labels = rows.dataset[:take] if opt.index_only else np.array([spec_index[int(d)] for d in rows.dataset[:take]])
+        rows = Rows(rows.global_index[:take], labels, rows.episode[:take], rows.frame[:take])
+        counts += np.bincount(labels, minlength=len(present))
+        for k in np.unique(labels):
+            first_seen.setdefault(int(k), int(rows.global_index[np.argmax(labels == k)]))
+        if opt.dump_index:
+            dump.append(rows)
+        done += take
+        bar.update(take)
+    bar.close()
+    seconds = time.perf_counter() - t0
+    report = _report(plan, opt, counts, done, seconds, steps)
+    print(render_table(report))
+    if opt.report:
+        atomic_write_json(opt.report, report)
+    if opt.dump_index:
+        _write_index(opt.dump_index, dump, [m.entry.name for m in present],
+                     [plan.spec.datasets.index(m.entry) for m in present])
+    if opt.preview:
+        from lola_data.stream.preview import write_preview
+
+        write_preview(opt.preview, plan, first_seen, report)
+    return report
+
+
+def _report(plan: StreamPlan, opt: MixOptions, counts: np.ndarray, samples: int, seconds: float, steps: int) -> dict:
+    by_name = {m.store_name: int(c) for m, c in zip(plan.mixture.present, counts)}
+    datasets = []
+    for m in plan.mixture.members:
+        count = by_name.get(m.store_name, 0) if m.present else 0
+        datasets.append({"name": m.entry.name, "store_name": m.store_name, "present": m.present,
+                         "paper_weight": m.entry.weight, "target_fraction": float(m.target), "count": count,
+                         "fraction": count / samples if samples else 0.0, "episodes": m.episodes, "frames": m.frames,
+                         "note": m.entry.note})
+    return {"spec": plan.spec.path, "spec_fingerprint": plan.spec.fingerprint, "store": str(plan.mixture.store),
+            "samples": samples, "seed": plan.seed, "batch_size": plan.global_batch, "rank": opt.rank,
+            "world_size": opt.world_size, "start_step": opt.start_step, "steps": steps,
+            "assembled": not opt.index_only, "seconds": round(seconds, 3),
+            "samples_per_second": round(samples / seconds, 1) if seconds else None,
+            "weighting": plan.spec.weighting, "paper_weight_total": plan.spec.total_weight,
+            "missing": plan.mixture.missing, "renormalized": bool(plan.mixture.missing),
+            "max_running_deviation": _max_running_deviation(plan, opt.start_step, steps), "datasets": datasets}
+
+
+def render_table(report: dict) -> str:
+    lines = [f"{'dataset':<34} {'weight':>7} {'target':>8} {'count':>8} {'realized':>8}"]
+    for d in report["datasets"]:
+        shown = d["name"] if d["present"] else f"{d['name']} (missing)"
+        lines.append(f"{shown:<34} {d['paper_weight']:>7g} {d['target_fraction']:>8.3%} {d['count']:>8d} "
+                     f"{d['fraction']:>8.3%}")
+    speed = f", {report['samples_per_second']} samples/s" if report["samples_per_second"] else ""
+    lines.append(f"{report['samples']} samples ({'assembled' if report['assembled'] else 'index only'}{speed}), "
+                 f"batch {report['batch_size']}, seed {report['seed']}, rank {report['rank']}/{report['world_size']}, "
+                 f"max running deviation {report['max_running_deviation']:.2f} samples")
+    return "\n".join(lines)
+
+
+def _write_index(path: Path, parts: list[Rows], names: list[str], spec_index: list[int]) -> None:
+    cat = {f: np.concatenate([getattr(p, f) for p in parts]) if parts else np.array([], np.int64)
+           for f in ("global_index", "dataset", "episode", "frame")}
+    table = pa.table({"global_index": cat["global_index"],
+                      "dataset": pa.DictionaryArray.from_arrays(pa.array(cat["dataset"], pa.int32()), pa.array(names)),
+                      "dataset_index": pa.array(np.asarray(spec_index, np.int32)[cat["dataset"]]),
+                      "episode_index": cat["episode"], "frame_index": cat["frame"]})
+    sink = pa.BufferOutputStream()
+    pq.write_table(table, sink)
+    atomic_write(Path(path), sink.getvalue().to_pybytes())

@@ -1,0 +1,81 @@
+"""One mixture member bound to its store dataset and sampling cache: everything the sample
+assembler needs per dataset, precomputed once (view slots, history offsets, normalizers)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from lola_data.cache import SampleCache
+from lola_data.errors import StoreError
+from lola_data.mixture.bind import Member
+from lola_data.mixture.spec import SampleSpec
+from lola_data.store import layout
+from lola_data.store import metadata as md
+from lola_data.stream.normalize import Normalizer
+
+
+def timebase_fps(root: Path, fps: int) -> float:
+    """The true frame rate: `lola/source.json` records it where the source's nominal rate is not
+    an integer (DobbE, 3.75 Hz, is stored at fps 4 with every frame kept)."""
+    path = root / layout.SOURCE_PATH
+    if path.exists():
+        return float(json.loads(path.read_text()).get("true_fps", fps))
+    return float(fps)
+
+
+def history_offsets(frames: int, spacing_s: float, rate: float) -> tuple[np.ndarray, np.ndarray]:
+    """(frame offsets back from t, oldest first; seconds relative to t) of the history window."""
+    back = np.round(np.arange(frames - 1, -1, -1) * spacing_s * rate).astype(np.int64)
+    return back, (-back / rate).astype(np.float32)
+
+
+class DatasetSource:
+    def __init__(self, store: Path, member: Member, index: int, sample: SampleSpec):
+        root = store / member.store_name
+        self.name, self.index, self.root = member.entry.name, index, root
+        info = md.read_info(root)
+        self.cache = SampleCache(root)
+        where = f"{root}"
+        if self.cache.manifest["resize"] != sample.resize:
+            raise StoreError(f"{where}: cache was built with resize {self.cache.manifest['resize']!r}, the spec asks for "
+                             f"{sample.resize!r}; run `lola-data cache build {store} --resize {sample.resize}`")
+        for size in (sample.image_size, sample.history_size):
+            if size not in self.cache.sizes:
+                raise StoreError(f"{where}: cache has no {size}x{size} frames (has {sorted(self.cache.sizes)})")
+        views = member.entry.views
+        self.slots = [self._camera(views.get(slot, slot)) for slot in sample.views]
+        self.history_camera = self._camera(views.get(sample.history_view, sample.history_view))
+        spacing = member.entry.history_spacing_s or sample.history_spacing_s
+        self.history_back, self.history_dt = history_offsets(sample.history_frames, spacing,
+                                                             timebase_fps(root, info["fps"]))
+        self.horizon = member.entry.action_horizon or sample.action_horizon
+        stats = md.read_stats(root)
+        self.state_norm = self._normalizer(stats, "observation.state", sample.state_width, sample, where)
+        self.action_norm = self._normalizer(stats, "action", sample.action_width, sample, where)
+        self.tasks = md.read_tasks(root)
+        self.episodes = self.cache.episodes  # [E, 2]: first row, length
+
+    def _camera(self, name: str) -> str | None:
+        return name if name in self.cache.cameras else None
+
+    def _normalizer(self, stats: dict, key: str, width: int, sample: SampleSpec, where: str) -> Normalizer:
+        dim = (self.cache.state if key == "observation.state" else self.cache.action).shape[1]
+        if dim > width:
+            field = "state_width" if key == "observation.state" else "action_width"
+            raise StoreError(f"{where}: {key} has {dim} dimensions, more than the spec's {field} ({width})")
+        if dim == 0:
+            return Normalizer.identity(0)
+        if key not in stats:
+            raise StoreError(f"{where}: meta/stats.json has no {key!r}")
+        return Normalizer.from_stats(stats[key], sample.normalization, f"{where} {key}")
+
+    @property
+    def state_dim(self) -> int:
+        return self.state_norm.offset.shape[0]
+
+    @property
+    def action_dim(self) -> int:
+        return self.action_norm.offset.shape[0]
