@@ -12,7 +12,6 @@ _LATER = {
     "convert oxe": "issue #3 (Open X-Embodiment converter)",
     "convert agibot": "issue #6 (AgiBot World converter)",
     "convert franka": "issue #5 (Franka teleoperation and MCAP converter)",
-    "mix": "issue #4 (mixture sampler and streaming DataLoader)",
     "train": "issue #7 (slim LoLA trainer)",
     "teleop": "issue #5 (Franka teleoperation)",
 }
@@ -43,6 +42,86 @@ def _demo(args: argparse.Namespace) -> None:
     run(Path(args.out))
 
 
+def _mix(args: argparse.Namespace) -> None:
+    from lola_data.stream.run import MixOptions, run_mix
+
+    opt = MixOptions(samples=args.samples, seed=args.seed, rank=args.rank, world_size=args.world_size,
+                     start_step=args.start_step, batch_size=args.batch_size, allow_missing=args.allow_missing,
+                     index_only=args.index_only, workers=args.workers, report=_path(args.report),
+                     dump_index=_path(args.dump_index), preview=_path(args.preview))
+    run_mix(args.spec, args.store, opt)
+    for what, p in (("report", opt.report), ("index", opt.dump_index), ("preview", opt.preview)):
+        if p:
+            print(f"{what}: {p}")
+
+
+def _path(p: str | None) -> Path | None:
+    return Path(p) if p else None
+
+
+def _add_mix(sub) -> None:
+    s = sub.add_parser("mix", help="sample a mixture spec from a store, exactly as training would")
+    s.add_argument("--spec", required=True, help="mixture spec YAML (see mixtures/)")
+    s.add_argument("--store", required=True)
+    s.add_argument("--samples", type=int, default=10_000, help="samples to produce on this rank (default 10000)")
+    s.add_argument("--seed", type=int, help="override the spec's seed")
+    s.add_argument("--rank", type=int, default=0)
+    s.add_argument("--world-size", type=int, default=1)
+    s.add_argument("--start-step", type=int, default=0, help="first global batch (resume point)")
+    s.add_argument("--batch-size", type=int, help="global batch size (default: the spec's)")
+    s.add_argument("--workers", type=int, default=0, help="DataLoader worker processes for assembly")
+    s.add_argument("--report", help="write the JSON report here")
+    s.add_argument("--dump-index", help="write one parquet row per sample here")
+    s.add_argument("--preview", help="write a PNG: one row per dataset and target vs realized fractions")
+    s.add_argument("--allow-missing", action="store_true", help="renormalize over the spec's datasets in the store")
+    s.add_argument("--index-only", action="store_true", help="schedule only; skip frame decoding and assembly")
+    s.set_defaults(func=_mix)
+
+
+def _cache_build(args: argparse.Namespace) -> None:
+    from lola_data.cache import build_store_cache
+
+    sizes = {args.image_size: args.image_format, args.history_size: args.history_format}
+    names = args.datasets.split(",") if args.datasets else None
+    for name, m in build_store_cache(args.store, names, sizes=sizes, resize=args.resize, force=args.force).items():
+        total = sum(m["bytes"].values())
+        print(f"ok  {name}: {m['frames']} frames, {len(m['cameras'])} cameras, {total / 2**20:.1f} MiB, "
+              f"sizes {m['sizes']}, resize {m['resize']}")
+
+
+def _add_cache(sub) -> None:
+    c = sub.add_parser("cache", help="the sampling cache in each dataset's lola/ sidecar").add_subparsers(
+        dest="cache_command", required=True)
+    s = c.add_parser("build", help="build (or refresh when stale) the sampling cache")
+    s.add_argument("store")
+    s.add_argument("--datasets", help="comma-separated dataset names (default: all)")
+    s.add_argument("--resize", default="stretch", choices=["stretch", "pad", "crop"])
+    s.add_argument("--image-size", type=int, default=224)
+    s.add_argument("--history-size", type=int, default=112)
+    s.add_argument("--image-format", default="jpeg", choices=["jpeg", "raw"])
+    s.add_argument("--history-format", default="raw", choices=["jpeg", "raw"])
+    s.add_argument("--force", action="store_true", help="rebuild even when the cache is fresh")
+    s.set_defaults(func=_cache_build)
+
+
+def _bench(args: argparse.Namespace) -> None:
+    from lola_data.stream.bench import BenchOptions, run_bench
+
+    run_bench(BenchOptions(out=Path(args.out), samples=args.samples, workers=tuple(args.workers),
+                           rss_samples=args.rss_samples, lerobot_python=args.lerobot_python, report=_path(args.report)))
+
+
+def _add_bench(sub) -> None:
+    s = sub.add_parser("bench", help="stream throughput, decode floor, RSS, and LeRobot 0.6.1 on the same store")
+    s.add_argument("--out", default="build/bench", help="folder for the generated benchmark store")
+    s.add_argument("--samples", type=int, default=2048, help="samples per measurement")
+    s.add_argument("--workers", type=int, nargs="+", default=[0, 1, 2])
+    s.add_argument("--rss-samples", type=int, default=20_000, help="samples for the RSS-growth run (0 skips it)")
+    s.add_argument("--lerobot-python", help="python of a venv with lerobot 0.6.1 (runs the peer)")
+    s.add_argument("--report", help="write the figures as JSON here")
+    s.set_defaults(func=_bench)
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="lola-data", description="Robot data for LoLA-style VLA pretraining.")
     sub = p.add_subparsers(dest="command", required=True)
@@ -55,7 +134,11 @@ def build_parser() -> argparse.ArgumentParser:
         c.add_argument("--out", required=True)
         c.set_defaults(func=_not_yet(f"convert {src}"), allow_extra=True)
 
-    for name in ("mix", "train", "teleop"):
+    _add_mix(sub)
+    _add_cache(sub)
+    _add_bench(sub)
+
+    for name in ("train", "teleop"):
         s = sub.add_parser(name, help=f"(not yet) owned by {_LATER[name]}")
         s.set_defaults(func=_not_yet(name), allow_extra=True)
 

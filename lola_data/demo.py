@@ -1,8 +1,10 @@
 """`lola-data demo`: the main job on data the project generates itself.
 
-So far: generate a small multi-camera robot dataset, write it through the store writer (with
-small file caps so several data and video files are produced), validate the store and print
-its inspect table. Later capabilities (converters, mixture, training) extend this script.
+So far: generate three small robot datasets (different camera sets and frame rates), write
+them through the store writer (with small file caps so several data and video files are
+produced), validate the store, print its inspect table, build the sampling caches, and mix
+them with `mixtures/demo.yaml` exactly as training would (report, index and preview).
+Later capabilities (converters, training) extend this script.
 """
 
 from __future__ import annotations
@@ -17,11 +19,19 @@ import numpy as np
 from tqdm import tqdm
 
 from lola_data import synthetic
+from lola_data.cache import build_store_cache
 from lola_data.store.reader import DatasetReader
 from lola_data.store.seal import DatasetSchema
 from lola_data.store.summary import render
 from lola_data.store.validate import validate_store
 from lola_data.store.writer import DatasetWriter, episode_key
+from lola_data.stream.run import MixOptions, run_mix
+
+DEMO_SPEC = Path(__file__).parents[1] / "mixtures" / "demo.yaml"
+# (name, cameras, fps, episodes): the datasets mixtures/demo.yaml names
+DATASETS = [("demo_synthetic", ("primary", "secondary", "wrist"), 10, 12),
+            ("demo_two_cam", ("primary", "wrist"), 5, 6),
+            ("demo_one_cam", ("top",), 15, 4)]
 
 
 def _camera_sheet(root: Path, path: Path, length: int) -> Path:
@@ -34,35 +44,52 @@ def _camera_sheet(root: Path, path: Path, length: int) -> Path:
     return path
 
 
-def run(out: Path, episodes: int = 12, length: int = 40, seed: int = 0) -> dict:
+def _write(store: Path, name: str, cameras: tuple[str, ...], fps: int, episodes: int, length: int, seed: int) -> int:
+    spec = synthetic.SyntheticSpec(cameras=cameras, fps=fps)
+    schema = DatasetSchema(fps=fps, features=spec.features(), robot_type="synthetic_arm",
+                           data_file_mb=0.05, video_file_mb=0.5,
+                           source={"converter": "lola_data.synthetic", "dataset": name,
+                                   "action_encoding": "delta EEF xyz + rpy + gripper (1 = open)"})
+    with DatasetWriter(store, name, schema) as writer:
+        for i in tqdm(range(episodes), desc=name, unit="ep"):
+            columns, task = synthetic.episode(spec, seed, i, length)
+            writer.add_episode(episode_key(i), columns, task)
+    return episodes * length
+
+
+def run(out: Path, length: int = 40, seed: int = 0, samples: int = 2048) -> dict:
     if out.exists():
         shutil.rmtree(out)  # the demo always shows a full run from nothing
     store = out / "store"
     reports = out / "reports"
     reports.mkdir(parents=True)
-    spec = synthetic.SyntheticSpec()
-    schema = DatasetSchema(fps=spec.fps, features=spec.features(), robot_type="synthetic_arm",
-                           data_file_mb=0.05, video_file_mb=0.5,
-                           source={"converter": "lola_data.synthetic", "dataset": "demo_synthetic",
-                                   "action_encoding": "delta EEF xyz + rpy + gripper (1 = open)"})
-    print(f"[1/3] writing {episodes} synthetic episodes x {length} frames, cameras {', '.join(spec.cameras)} "
-          f"at {spec.width}x{spec.height} -> {store}")
+    print(f"[1/5] writing {len(DATASETS)} synthetic datasets ({length} frames per episode) -> {store}")
     t0 = time.perf_counter()
-    with DatasetWriter(store, "demo_synthetic", schema) as writer:
-        for i in tqdm(range(episodes), desc="episodes", unit="ep"):
-            columns, task = synthetic.episode(spec, seed, i, length)
-            writer.add_episode(episode_key(i), columns, task)
+    frames = 0
+    for name, cameras, fps, episodes in DATASETS:
+        print(f"      {name}: {episodes} episodes, cameras {', '.join(cameras)}, {fps} fps")
+        frames += _write(store, name, cameras, fps, episodes, length, seed)
     write_s = time.perf_counter() - t0
-    frames = episodes * length
     print(f"      {frames} frames in {write_s:.1f}s ({frames / write_s:.0f} frames/s)")
-    print("[2/3] validating the store")
+    print("[2/5] validating the store")
     summary = validate_store(store)
     print(f"      valid: {json.dumps(summary)}")
-    print("[3/3] inspect")
+    print("[3/5] inspect")
     print(render(store))
     sheet = _camera_sheet(store / "demo_synthetic", reports / "cameras.png", length)
     print(f"camera views read back from the store: {sheet}")
-    report = {"store": str(store), "write_seconds": round(write_s, 3), "frames": frames, "validate": summary}
+    print("[4/5] building the sampling caches (224 JPEG current views, 112 raw history frames)")
+    caches = build_store_cache(store)
+    for name, m in caches.items():
+        print(f"      {name}: {sum(m['bytes'].values()) / 2**20:.1f} MiB in {m['build_seconds']}s")
+    print(f"[5/5] mixing {samples} samples with {DEMO_SPEC.name}, assembled exactly as training would")
+    opt = MixOptions(samples=samples, report=reports / "mix.json", dump_index=reports / "mix-index.parquet",
+                     preview=reports / "mix-preview.png")
+    mix = run_mix(DEMO_SPEC, store, opt)
+    print(f"mix report: {opt.report}\nmix index: {opt.dump_index}\nmix preview: {opt.preview}")
+    report = {"store": str(store), "write_seconds": round(write_s, 3), "frames": frames, "validate": summary,
+              "mix": {"samples": mix["samples"], "samples_per_second": mix["samples_per_second"],
+                      "max_running_deviation": mix["max_running_deviation"]}}
     (reports / "demo.json").write_text(json.dumps(report, indent=2))
     print(f"report: {reports / 'demo.json'}")
     return report

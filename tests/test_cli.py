@@ -38,7 +38,9 @@ def test_validate_failure_is_one_line_and_nonzero(tmp_path, schema):
 def test_missing_store_and_stub_commands():
     missing = _cli("inspect", "/nonexistent/store")
     assert missing.returncode == 1 and "/nonexistent/store: no such store folder" in missing.stderr
-    stub = _cli("mix", "--spec", "mixtures/pretrain.yaml", "--store", "x")
-    assert stub.returncode == 2 and "issue #4" in stub.stderr
+    no_store = _cli("mix", "--spec", "mixtures/pretrain.yaml", "--store", "x")
+    assert no_store.returncode == 1 and no_store.stderr == "lola-data: error: x: no such store folder\n"
+    stub = _cli("train")
+    assert stub.returncode == 2 and "issue #7" in stub.stderr
     conv = _cli("convert", "oxe", "src", "--out", "store")
     assert conv.returncode == 2 and "not implemented yet" in conv.stderr

@@ -1,0 +1,89 @@
+"""`lola-data mix` on a store holding a subset of the paper's datasets."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+from lola_data.cache import build_store_cache
+from lola_data.cli import main
+from stream_helpers import write_indexed
+
+PRETRAIN = str(Path(__file__).parents[1] / "mixtures" / "pretrain.yaml")
+PRESENT = {"fractal20220817_data": ("fractal20220817_data", 14.3), "bridge_orig": ("bridge_dataset", 13.3),
+           "ucsd_kitchen_dataset_converted_externally_to_rlds": ("ucsd_kitchen_dataset_converted_externally_to_rlds", 0.05)}
+
+
+@pytest.fixture(scope="module")
+def store(tmp_path_factory):
+    root = tmp_path_factory.mktemp("mix") / "store"
+    for i, name in enumerate(PRESENT):
+        write_indexed(root, name, [20, 9 + i], ("primary", "wrist"))
+    build_store_cache(root, progress=False)
+    return root
+
+
+def _mix(store, tmp, *extra):
+    return main(["mix", "--spec", PRETRAIN, "--store", str(store), "--batch-size", "100", *extra])
+
+
+def test_missing_datasets_are_a_one_line_error_without_allow_missing(store, capsys):
+    assert _mix(store, None, "--samples", "10") == 1
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "pretrain.yaml:" in err
+    assert "24 of 27 datasets are not in" in err and "--allow-missing" in err
+
+
+def test_allow_missing_renormalizes_says_so_and_reports_every_dataset(store, tmp_path, capsys):
+    report, index, preview = tmp_path / "r.json", tmp_path / "i.parquet", tmp_path / "p.png"
+    assert _mix(store, tmp_path, "--allow-missing", "--samples", "1000", "--report", str(report),
+                "--dump-index", str(index), "--preview", str(preview)) == 0
+    captured = capsys.readouterr()
+    assert "warning: 24 of 27 datasets" in captured.err and "renormalized" in captured.err
+    r = json.loads(report.read_text())
+    assert r["samples"] == 1000 and r["batch_size"] == 100 and r["seed"] == 0 and r["renormalized"]
+    assert len(r["datasets"]) == 27 and len(r["missing"]) == 24
+    total = sum(w for _, w in PRESENT.values())
+    by_name = {d["name"]: d for d in r["datasets"]}
+    for store_name, (name, weight) in PRESENT.items():
+        d = by_name[name]
+        assert d["present"] and d["store_name"] == store_name and d["paper_weight"] == weight
+        assert d["target_fraction"] == pytest.approx(weight / total)
+        assert abs(d["count"] - d["target_fraction"] * 1000) <= 1.5  # exact quotas, even for 0.05 / 27.65
+    assert by_name["kuka"]["count"] == 0 and not by_name["kuka"]["present"]
+    assert r["max_running_deviation"] <= 1.5
+    assert "bridge_dataset" in captured.out and "(missing)" in captured.out
+
+    table = pq.read_table(index)
+    assert table.column_names == ["global_index", "dataset", "dataset_index", "episode_index", "frame_index"]
+    assert table.num_rows == 1000 and table.column("global_index").to_pylist() == list(range(1000))
+    counts = {n: c for n, c in zip(*np.unique(table.column("dataset").to_numpy(zero_copy_only=False).astype(str),
+                                                return_counts=True))}
+    assert counts == {d["name"]: d["count"] for d in r["datasets"] if d["count"]}
+    img = cv2.imread(str(preview))
+    assert img is not None and img.shape[0] > 300
+
+
+def test_ranks_of_an_index_only_run_split_the_single_process_index(store, tmp_path):
+    whole, parts = tmp_path / "all.parquet", [tmp_path / f"r{r}.parquet" for r in range(2)]
+    assert _mix(store, tmp_path, "--allow-missing", "--index-only", "--samples", "400", "--dump-index", str(whole)) == 0
+    for r, p in enumerate(parts):
+        assert _mix(store, tmp_path, "--allow-missing", "--index-only", "--samples", "200", "--rank", str(r),
+                    "--world-size", "2", "--dump-index", str(p)) == 0
+    merged = sorted(row for p in parts for row in zip(*pq.read_table(p).drop(["dataset"]).to_pydict().values()))
+    assert merged == sorted(zip(*pq.read_table(whole).drop(["dataset"]).to_pydict().values()))
+
+
+def test_assembled_and_index_only_runs_agree_and_start_step_resumes(store, tmp_path):
+    a, b, c = tmp_path / "a.parquet", tmp_path / "b.parquet", tmp_path / "c.parquet"
+    assert _mix(store, tmp_path, "--allow-missing", "--samples", "300", "--dump-index", str(a)) == 0
+    assert _mix(store, tmp_path, "--allow-missing", "--index-only", "--samples", "300", "--dump-index", str(b)) == 0
+    assert pq.read_table(a).equals(pq.read_table(b))
+    assert _mix(store, tmp_path, "--allow-missing", "--index-only", "--samples", "100", "--start-step", "2",
+                "--dump-index", str(c)) == 0
+    assert pq.read_table(c).equals(pq.read_table(a).slice(200, 100))
