@@ -79,14 +79,16 @@ def _add_mix(sub) -> None:
 
 
 def _cache_build(args: argparse.Namespace) -> None:
-    from lola_data.cache import build_store_cache
+    from lola_data.cache import CacheOptions, build_store_cache
 
-    sizes = {args.image_size: args.image_format, args.history_size: args.history_format}
+    opt = CacheOptions(image_size=args.image_size, image_format=args.image_format, history_size=args.history_size,
+                       history_format=args.history_format, resize=args.resize, jpeg_quality=args.jpeg_quality,
+                       history_cameras=tuple(args.history_cameras.split(",")) if args.history_cameras else None)
     names = args.datasets.split(",") if args.datasets else None
-    for name, m in build_store_cache(args.store, names, sizes=sizes, resize=args.resize, force=args.force).items():
+    for name, m in build_store_cache(args.store, names, opt, force=args.force).items():
         total = sum(m["bytes"].values())
-        print(f"ok  {name}: {m['frames']} frames, {len(m['cameras'])} cameras, {total / 2**20:.1f} MiB, "
-              f"sizes {m['sizes']}, resize {m['resize']}")
+        print(f"ok  {name}: {m['frames']} frames, {len(m['cameras'])} cameras, {total / 2**20:.1f} MiB "
+              f"({m['build_seconds']}s), resize {opt.resize}")
 
 
 def _add_cache(sub) -> None:
@@ -100,6 +102,8 @@ def _add_cache(sub) -> None:
     s.add_argument("--history-size", type=int, default=112)
     s.add_argument("--image-format", default="jpeg", choices=["jpeg", "raw"])
     s.add_argument("--history-format", default="raw", choices=["jpeg", "raw"])
+    s.add_argument("--history-cameras", help="comma-separated cameras that get a history rendition (default: all)")
+    s.add_argument("--jpeg-quality", type=int, default=90)
     s.add_argument("--force", action="store_true", help="rebuild even when the cache is fresh")
     s.set_defaults(func=_cache_build)
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from helpers import FPS, psnr, small_episode, small_features, write_dataset
-from lola_data.cache import SampleCache, build_cache
+from lola_data.cache import CacheOptions, SampleCache, build_cache
 from lola_data.cache.resize import fit
 from lola_data.cli import main
 from lola_data.errors import StoreError
@@ -37,12 +37,31 @@ def test_cache_frames_equal_the_decoded_store_frames_resized(dataset):
                 got = np.empty((n, 3, size, size), np.uint8)
                 cache.frames(cam, size, np.arange(first, first + n), got)
                 want = np.stack([fit(f, size, "stretch") for f in src]).transpose(0, 3, 1, 2)
-                floor = 40 if cache.sizes[size] == "jpeg" else float("inf")  # raw is exact
+                floor = 40 if cache.format(cam, size) == "jpeg" else float("inf")  # raw is exact
                 assert psnr(got, want) >= floor, (cam, size)
         cols = reader.frames(e, columns=["observation.state", "action", "task_index"])
         assert np.array_equal(cache.state[first:first + n], cols["observation.state"])
         assert np.array_equal(cache.action[first:first + n], cols["action"])
         assert np.array_equal(cache.task_index[first:first + n], cols["task_index"])
+
+
+def test_history_cameras_limit_the_small_rendition_and_the_stream_says_so(dataset):
+    root, _ = dataset
+    m = build_cache(root, CacheOptions(history_cameras=("wrist",)), progress=False)
+    assert m["cameras"]["primary"]["renditions"] == {"224": "jpeg"}
+    assert m["cameras"]["wrist"]["renditions"] == {"224": "jpeg", "112": "raw"}
+    cache = SampleCache(root)
+    assert cache.has("wrist", 112) and not cache.has("primary", 112)
+    with pytest.raises(StoreError, match="no 112x112 rendition of camera 'primary'"):
+        cache.frames("primary", 112, np.array([0]), np.empty((1, 3, 112, 112), np.uint8))
+
+
+def test_bad_cache_options_are_refused(dataset):
+    root, _ = dataset
+    for opt, msg in ((CacheOptions(image_format="png"), "format 'png'"), (CacheOptions(history_size=224), "differ"),
+                     (CacheOptions(resize="fill"), "resize policy")):
+        with pytest.raises(StoreError, match=msg):
+            build_cache(root, opt, progress=False)
 
 
 def test_repeated_rows_are_decoded_once_and_all_filled(dataset):
@@ -72,7 +91,7 @@ def test_missing_cache_is_a_one_line_error_and_cli_builds_it(dataset, capsys):
         SampleCache(root)
     assert main(["cache", "build", str(root.parent), "--resize", "pad"]) == 0
     assert "ok  ds: 28 frames" in capsys.readouterr().out
-    assert json.loads((root / "lola/cache/manifest.json").read_text())["resize"] == "pad"
+    assert json.loads((root / "lola/cache/manifest.json").read_text())["options"]["resize"] == "pad"
     assert main(["cache", "build", str(root.parent), "--datasets", "nope"]) == 1
     err = capsys.readouterr().err.strip()
     assert err.startswith("lola-data: error:") and "nope" in err and "\n" not in err

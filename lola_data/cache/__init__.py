@@ -2,6 +2,7 @@
 arrays, in each dataset's `lola/cache/` sidecar. Rebuildable from the LeRobot part at any time."""
 
 from lola_data.cache.build import build_cache, build_store_cache
+from lola_data.cache.layout import CacheOptions
 from lola_data.cache.read import SampleCache
 
-__all__ = ["SampleCache", "build_cache", "build_store_cache"]
+__all__ = ["CacheOptions", "SampleCache", "build_cache", "build_store_cache"]

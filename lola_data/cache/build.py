@@ -1,7 +1,7 @@
 """Build a dataset's sampling cache from its LeRobot part (videos decoded once, in order).
 
 Each episode's frames are decoded sequentially (one seek per camera per episode), resized
-to every cache size under one resize policy, and appended; numeric columns are copied into
+to each of the camera's renditions under one resize policy, and appended; numeric columns are copied into
 flat arrays. The cache is built in a temporary folder and renamed into place under the
 dataset's seal lock, so readers see the old cache or the new one, and a seal never runs
 while a cache describing the previous snapshot is being installed.
@@ -20,6 +20,7 @@ import numpy as np
 from tqdm import tqdm
 
 from lola_data.cache import layout
+from lola_data.cache.resize import POLICIES as RESIZE_POLICIES
 from lola_data.cache.resize import fit
 from lola_data.errors import StoreError
 from lola_data.store import layout as store_layout
@@ -72,17 +73,16 @@ def _vector_column(reader: DatasetReader, key: str) -> int:
     return int(reader.features[key].shape[0]) if key in reader.features else 0
 
 
-def _write(reader: DatasetReader, tmp: Path, sizes: dict[int, str], resize: str, jpeg_quality: int,
-           progress: bool) -> dict:
+def _write(reader: DatasetReader, tmp: Path, opt: layout.CacheOptions, progress: bool) -> dict:
     frames, episodes = reader.num_frames, reader.num_episodes
     rows = np.array([[reader.episode(e).from_index, reader.episode(e).length] for e in range(episodes)], np.int64)
     np.save(tmp / "episodes.npy", rows)
     cams = {layout.camera_name(f.key): f.key for f in reader.features.user if f.is_visual}
     writers: dict[tuple[str, int], _RawWriter | _JpegWriter] = {}
     for cam in cams:
-        for size, fmt in sizes.items():
+        for size, fmt in opt.renditions(cam).items():
             writers[cam, size] = (_RawWriter(layout.raw_path(tmp, cam, size), frames, size) if fmt == "raw" else
-                                  _JpegWriter(layout.jpeg_paths(tmp, cam, size), frames, jpeg_quality))
+                                  _JpegWriter(layout.jpeg_paths(tmp, cam, size), frames, opt.jpeg_quality))
     dims = {k: _vector_column(reader, k) for k in ("observation.state", "action")}
     state = np.lib.format.open_memmap(tmp / "state.npy", "w+", np.float32, (frames, dims["observation.state"]))
     action = np.lib.format.open_memmap(tmp / "action.npy", "w+", np.float32, (frames, dims["action"]))
@@ -92,8 +92,8 @@ def _write(reader: DatasetReader, tmp: Path, sizes: dict[int, str], resize: str,
 
     def one_camera(cam: str, e: int, length: int) -> None:
         imgs = _camera_frames(own[cam], cams[cam], e, length)
-        for size in sizes:
-            writers[cam, size].write(np.stack([fit(img, size, resize) for img in imgs]))
+        for size in opt.renditions(cam):
+            writers[cam, size].write(np.stack([fit(img, size, opt.resize) for img in imgs]))
 
     numeric = ["task_index"] + [k for k, d in dims.items() if d]
     with ThreadPoolExecutor(max(1, min(4, len(cams)))) as pool:  # PyAV and OpenCV release the GIL
@@ -117,26 +117,35 @@ def _write(reader: DatasetReader, tmp: Path, sizes: dict[int, str], resize: str,
     for arr in (state, action, task_index):
         arr.flush()
     names = {k: reader.features[k].names if k in reader.features else None for k in dims}
-    return {"cameras": {cam: {"key": key, "source_shape": list(reader.features[key].shape[:2])} for cam, key in cams.items()},
-            "sizes": {str(s): f for s, f in sizes.items()}, "state_names": names["observation.state"],
+    return {"cameras": {cam: {"key": key, "source_shape": list(reader.features[key].shape[:2]),
+                              "renditions": {str(s): f for s, f in opt.renditions(cam).items()}}
+                        for cam, key in cams.items()},
+            "state_names": names["observation.state"],
             "action_names": names["action"], "frames": frames, "episodes": episodes}
 
 
-def build_cache(dataset_root: str | Path, *, sizes: dict[int, str] | None = None, resize: str = "stretch",
-                jpeg_quality: int = layout.DEFAULT_JPEG_QUALITY, progress: bool = True, force: bool = False) -> dict:
-    """Build (or rebuild when stale) one dataset's cache; returns its manifest."""
-    root = Path(dataset_root)
-    sizes = dict(sizes or layout.DEFAULT_FORMATS)
-    for s, f in sizes.items():
+def _check(opt: layout.CacheOptions) -> None:
+    for what, f in (("image", opt.image_format), ("history", opt.history_format)):
         if f not in layout.FORMATS:
-            raise StoreError(f"cache format {f!r} for size {s} is not one of {', '.join(layout.FORMATS)}")
+            raise StoreError(f"cache {what} format {f!r} is not one of {', '.join(layout.FORMATS)}")
+    if opt.image_size == opt.history_size:
+        raise StoreError(f"cache image and history sizes must differ (both {opt.image_size})")
+    if opt.resize not in RESIZE_POLICIES:
+        raise StoreError(f"resize policy {opt.resize!r} is not one of {', '.join(RESIZE_POLICIES)}")
+
+
+def build_cache(dataset_root: str | Path, options: layout.CacheOptions | None = None, *, progress: bool = True,
+                force: bool = False) -> dict:
+    """Build (or rebuild when stale or built with other options) one dataset's cache; returns its manifest."""
+    root = Path(dataset_root)
+    opt = options or layout.CacheOptions()
+    _check(opt)
     store, name = root.parent, root.name
     lock_dir = store_layout.staging_dir(store, name)
     lock_dir.mkdir(parents=True, exist_ok=True)
     with FileLock(lock_dir / ".lock"):  # no seal may swap the dataset while its cache is built
         final = layout.cache_dir(root)
-        wanted = {"version": layout.VERSION, "fingerprint": layout.fingerprint(root), "resize": resize,
-                  "sizes": {str(s): f for s, f in sizes.items()}, "jpeg_quality": jpeg_quality}
+        wanted = {"version": layout.VERSION, "fingerprint": layout.fingerprint(root), "options": opt.to_json()}
         current = final / layout.MANIFEST
         if current.exists() and not force:
             old = json.loads(current.read_text())
@@ -149,7 +158,7 @@ def build_cache(dataset_root: str | Path, *, sizes: dict[int, str] | None = None
         t0 = time.perf_counter()
         reader = DatasetReader(root)
         try:
-            manifest = wanted | _write(reader, tmp, sizes, resize, jpeg_quality, progress)
+            manifest = wanted | _write(reader, tmp, opt, progress)
         finally:
             reader.close()
         manifest["build_seconds"] = round(time.perf_counter() - t0, 3)
@@ -164,11 +173,12 @@ def build_cache(dataset_root: str | Path, *, sizes: dict[int, str] | None = None
         return manifest
 
 
-def build_store_cache(store: str | Path, names: list[str] | None = None, **options) -> dict[str, dict]:
+def build_store_cache(store: str | Path, names: list[str] | None = None, options: layout.CacheOptions | None = None,
+                      *, progress: bool = True, force: bool = False) -> dict[str, dict]:
     """Build the cache of every dataset in a store (or the named ones)."""
     s = Store(store)
     available = s.dataset_names()
     for n in names or []:
         if n not in available:
             raise StoreError(f"{s.root}: no dataset {n!r} (has {', '.join(available) or 'none'})")
-    return {n: build_cache(s.root / n, **options) for n in (names or available)}
+    return {n: build_cache(s.root / n, options, progress=progress, force=force) for n in (names or available)}

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from lola_data.store import layout as store_layout
@@ -21,8 +22,31 @@ CACHE_DIR = f"{store_layout.SIDECAR_DIR}/cache"
 MANIFEST = "manifest.json"
 VERSION = 1
 FORMATS = ("raw", "jpeg")
-DEFAULT_FORMATS = {224: "jpeg", 112: "raw"}  # measured choice, see docs/stream.md
-DEFAULT_JPEG_QUALITY = 90
+
+
+@dataclass(frozen=True)
+class CacheOptions:
+    """What to pre-render. Defaults are the measured choice (docs/stream.md): current views as
+    JPEG (one 224 decode per view per sample), history frames raw (25 memory copies per sample)."""
+
+    image_size: int = 224
+    image_format: str = "jpeg"
+    history_size: int = 112
+    history_format: str = "raw"
+    history_cameras: tuple[str, ...] | None = None  # cameras that get a history rendition; None: all
+    resize: str = "stretch"
+    jpeg_quality: int = 90
+
+    def renditions(self, camera: str) -> dict[int, str]:
+        out = {self.image_size: self.image_format}
+        if self.history_cameras is None or camera in self.history_cameras:
+            out[self.history_size] = self.history_format
+        return out
+
+    def to_json(self) -> dict:
+        d = asdict(self)
+        d["history_cameras"] = list(self.history_cameras) if self.history_cameras is not None else None
+        return d
 
 
 def cache_dir(dataset_root: Path) -> Path:

@@ -34,8 +34,10 @@ class SampleCache:
         if check_fresh and self.manifest["fingerprint"] != layout.fingerprint(self.root):
             raise StoreError(f"{self.dir}: the cache describes an older snapshot of the dataset; {hint}")
         self.episodes = np.load(self.dir / "episodes.npy")
-        self.sizes = {int(s): f for s, f in self.manifest["sizes"].items()}
+        self.options = self.manifest["options"]
         self.cameras = list(self.manifest["cameras"])
+        self._formats = {(cam, int(size)): fmt for cam, c in self.manifest["cameras"].items()
+                         for size, fmt in c["renditions"].items()}
         self._open()
 
     def _open(self) -> None:
@@ -53,7 +55,10 @@ class SampleCache:
         self._open()
 
     def has(self, camera: str, size: int) -> bool:
-        return camera in self.cameras and size in self.sizes
+        return (camera, size) in self._formats
+
+    def format(self, camera: str, size: int) -> str:
+        return self._formats[camera, size]
 
     def frames(self, camera: str, size: int, rows: np.ndarray, out: np.ndarray) -> None:
         """Write uint8 channel-first frames at global frame `rows` into `out` [K, 3, size, size].
@@ -61,8 +66,8 @@ class SampleCache:
         Repeated rows (a history clamped at the episode start) are read and decoded once.
         """
         rows = np.asarray(rows, dtype=np.int64)
-        fmt = self.sizes.get(size)
-        if fmt is None or camera not in self.cameras:
+        fmt = self._formats.get((camera, size))
+        if fmt is None:
             raise StoreError(f"{self.dir}: no {size}x{size} rendition of camera {camera!r}")
         if fmt == "raw":
             key = (camera, size)

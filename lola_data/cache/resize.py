@@ -5,6 +5,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+POLICIES = ("stretch", "pad", "crop")  # squash to square / letterbox / centre crop
+
 
 def fit(img: np.ndarray, size: int, policy: str) -> np.ndarray:
     """uint8 HWC image -> uint8 [size, size, 3].

@@ -14,13 +14,13 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
+from lola_data.cache.resize import POLICIES as RESIZE_POLICIES
 from lola_data.errors import SpecError
 from lola_data.mixture import yaml_lines
 from lola_data.mixture.yaml_lines import dotted
 
 WEIGHTINGS = ("fraction", "size_scaled")  # paper-style target fractions / Octo-style weight x frames
 NORMALIZATIONS = ("mean_std", "q01_q99")
-RESIZE_POLICIES = ("stretch", "pad", "crop")  # squash to square / letterbox / centre crop
 
 
 @dataclass(frozen=True)

@@ -39,15 +39,14 @@ class DatasetSource:
         info = md.read_info(root)
         self.cache = SampleCache(root)
         where = f"{root}"
-        if self.cache.manifest["resize"] != sample.resize:
-            raise StoreError(f"{where}: cache was built with resize {self.cache.manifest['resize']!r}, the spec asks for "
+        built = self.cache.options
+        if built["resize"] != sample.resize:
+            raise StoreError(f"{where}: cache was built with resize {built['resize']!r}, the spec asks for "
                              f"{sample.resize!r}; run `lola-data cache build {store} --resize {sample.resize}`")
-        for size in (sample.image_size, sample.history_size):
-            if size not in self.cache.sizes:
-                raise StoreError(f"{where}: cache has no {size}x{size} frames (has {sorted(self.cache.sizes)})")
         views = member.entry.views
-        self.slots = [self._camera(views.get(slot, slot)) for slot in sample.views]
-        self.history_camera = self._camera(views.get(sample.history_view, sample.history_view))
+        self.slots = [self._camera(views.get(slot, slot), sample.image_size, where) for slot in sample.views]
+        self.history_camera = self._camera(views.get(sample.history_view, sample.history_view), sample.history_size,
+                                           where)
         spacing = member.entry.history_spacing_s or sample.history_spacing_s
         self.history_back, self.history_dt = history_offsets(sample.history_frames, spacing,
                                                              timebase_fps(root, info["fps"]))
@@ -58,8 +57,14 @@ class DatasetSource:
         self.tasks = md.read_tasks(root)
         self.episodes = self.cache.episodes  # [E, 2]: first row, length
 
-    def _camera(self, name: str) -> str | None:
-        return name if name in self.cache.cameras else None
+    def _camera(self, name: str, size: int, where: str) -> str | None:
+        """The camera for a slot, None when the dataset has none; an error when the cache lacks its size."""
+        if name not in self.cache.cameras:
+            return None
+        if not self.cache.has(name, size):
+            raise StoreError(f"{where}: the cache has no {size}x{size} rendition of camera {name!r}; rebuild it with "
+                             f"matching --image-size/--history-size/--history-cameras")
+        return name
 
     def _normalizer(self, stats: dict, key: str, width: int, sample: SampleSpec, where: str) -> Normalizer:
         dim = (self.cache.state if key == "observation.state" else self.cache.action).shape[1]
