@@ -39,6 +39,7 @@ compat: $(STAMP) $(LEROBOT_STAMP)
 
 bench: $(STAMP) $(LEROBOT_STAMP)
 	LEROBOT_PYTHON=$(abspath $(LEROBOT_VENV))/bin/python $(PY) benchmarks/bench_writer.py
+	LEROBOT_PYTHON=$(abspath $(LEROBOT_VENV))/bin/python $(PY) benchmarks/bench_stream.py
 
 clean:
 	rm -rf $(VENV) $(LEROBOT_VENV) build

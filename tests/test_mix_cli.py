@@ -87,3 +87,11 @@ def test_assembled_and_index_only_runs_agree_and_start_step_resumes(store, tmp_p
     assert _mix(store, tmp_path, "--allow-missing", "--index-only", "--samples", "100", "--start-step", "2",
                 "--dump-index", str(c)) == 0
     assert pq.read_table(c).equals(pq.read_table(a).slice(200, 100))
+
+
+def test_a_store_without_caches_fails_in_one_line_before_any_work(tmp_path, capsys):
+    write_indexed(tmp_path / "s", "fractal20220817_data", [10], ("primary",))
+    assert main(["mix", "--spec", PRETRAIN, "--store", str(tmp_path / "s"), "--allow-missing", "--workers", "2",
+                 "--samples", "10"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert err.startswith("lola-data: error: ") and "no sampling cache; run `lola-data cache build" in err

@@ -20,7 +20,7 @@ from lola_data.store import layout as store_layout
 
 CACHE_DIR = f"{store_layout.SIDECAR_DIR}/cache"
 MANIFEST = "manifest.json"
-VERSION = 1
+VERSION = 2  # bumped whenever the files or manifest change
 FORMATS = ("raw", "jpeg")
 
 

@@ -8,6 +8,7 @@ padding is zeroed.
 
 from __future__ import annotations
 
+import math
 from typing import Sequence
 
 import numpy as np
@@ -22,8 +23,11 @@ TENSOR_KEYS = ("images", "image_mask", "history", "history_mask", "history_dt", 
 
 
 def _empty(shape: tuple, dtype: torch.dtype, shared: bool) -> torch.Tensor:
-    t = torch.empty(shape, dtype=dtype)
-    return t.share_memory_() if shared else t
+    if not shared:
+        return torch.empty(shape, dtype=dtype)
+    # Straight into shared memory: `share_memory_()` on a fresh tensor would allocate twice and copy.
+    storage = torch.UntypedStorage._new_shared(math.prod(shape) * torch.empty(0, dtype=dtype).element_size())
+    return torch.empty(0, dtype=dtype).set_(storage, 0, shape)
 
 
 class Assembler:

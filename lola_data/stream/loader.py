@@ -100,6 +100,7 @@ class LolaDataLoader:
 
     def __iter__(self) -> Iterator[dict]:
         remaining = None if self.end is None else max(0, self.end - self.step)
+        self.plan.assembler  # open every cache here: a bad store fails in one line, not inside a worker
         ds = LolaStream(self.plan, self.rank, self.world_size, self.step, remaining)
         extra = {"prefetch_factor": self.prefetch_factor} if self.num_workers else {}
         loader = DataLoader(ds, batch_size=None, num_workers=self.num_workers, pin_memory=self.pin_memory, **extra)

@@ -64,6 +64,8 @@ def run_mix(spec: str | Path, store: str | Path, opt: MixOptions) -> dict:
     counts = np.zeros(len(present), np.int64)
     dump: list[Rows] = []
     first_seen: dict[int, int] = {}
+    if not opt.index_only:
+        plan.assembler  # opens every cache: a missing or stale one fails here, before the progress bar
     t0 = time.perf_counter()
     bar = tqdm(total=opt.samples, desc="mix", unit="sample", disable=not opt.progress)
     if opt.index_only:
