@@ -9,7 +9,6 @@ from pathlib import Path
 from lola_data.errors import LolaDataError, NotImplementedYet
 
 _LATER = {
-    "convert oxe": "issue #3 (Open X-Embodiment converter)",
     "convert agibot": "issue #6 (AgiBot World converter)",
     "convert franka": "issue #5 (Franka teleoperation and MCAP converter)",
     "train": "issue #7 (slim LoLA trainer)",
@@ -40,6 +39,32 @@ def _demo(args: argparse.Namespace) -> None:
     from lola_data.demo import run
 
     run(Path(args.out))
+
+
+def _convert_oxe(args: argparse.Namespace) -> None:
+    from converters.oxe.convert import OxeOptions, run_oxe
+
+    opt = OxeOptions(datasets=args.datasets.split(",") if args.datasets else None, split=args.split,
+                     max_episodes=args.max_episodes, skip_bad=args.skip_bad, registry=_path(args.registry),
+                     ray=args.ray is not None, ray_address=args.ray or None, workers=args.workers,
+                     cache=not args.no_cache)
+    run_oxe(args.src, args.out, opt)
+
+
+def _add_convert_oxe(conv) -> None:
+    c = conv.add_parser("oxe", help="Open X-Embodiment RLDS (TFDS folders) -> store, no TensorFlow")
+    c.add_argument("src", help="a TFDS data_dir (<name>/<version>/...) or one dataset's version folder")
+    c.add_argument("--out", required=True, help="the store")
+    c.add_argument("--datasets", help="comma-separated names or aliases (default: every registry dataset in SRC)")
+    c.add_argument("--split", default="train")
+    c.add_argument("--max-episodes", type=int, help="at most this many episodes per dataset (the first ones)")
+    c.add_argument("--ray", nargs="?", const="", metavar="ADDRESS",
+                   help="run shard jobs on Ray (a local cluster when no address is given)")
+    c.add_argument("--workers", type=int, default=2, help="CPUs of the local Ray cluster (default 2)")
+    c.add_argument("--skip-bad", action="store_true", help="skip corrupt shards/episodes, list them in the report")
+    c.add_argument("--registry", help="YAML overriding or adding registry entries (see converters/oxe/registry.yaml)")
+    c.add_argument("--no-cache", action="store_true", help="do not build the sampling cache afterwards")
+    c.set_defaults(func=_convert_oxe)
 
 
 def _mix(args: argparse.Namespace) -> None:
@@ -132,7 +157,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     conv = sub.add_parser("convert", help="convert a source format into the store").add_subparsers(
         dest="source", required=True)
-    for src in ("oxe", "agibot", "franka"):
+    _add_convert_oxe(conv)
+    for src in ("agibot", "franka"):
         c = conv.add_parser(src, help=f"(not yet) owned by {_LATER['convert ' + src]}")
         c.add_argument("src")
         c.add_argument("--out", required=True)

@@ -1,0 +1,240 @@
+"""`lola-data convert oxe`: RLDS datasets -> store datasets, resumably, in-process or on Ray.
+
+Work is cut into shard jobs (one tfrecord shard of one dataset, optionally truncated by
+--max-episodes). Each episode's source key is `<split>/<shard>/<record>`, so a re-run skips
+what is already in the store or staged, and the store's episode order is the source order
+whatever ran the jobs.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from tqdm import tqdm
+
+from converters.oxe.registry import Recipe, Registry, RegistryError
+from converters.oxe.rlds import DecodeError, RldsDataset, RldsError, Shard, is_dataset_dir
+from converters.oxe.standardize import ACTION_NAMES, EpisodeError, standardize
+from converters.oxe.tfrecord import RecordError
+from lola_data.cache import build_cache
+from lola_data.store import DatasetSchema, DatasetWriter, FeatureSet
+from lola_data.store.atomic import atomic_write_json
+from lola_data.store.metadata import read_info
+
+
+@dataclass
+class OxeOptions:
+    datasets: list[str] | None = None
+    split: str = "train"
+    max_episodes: int | None = None
+    skip_bad: bool = False
+    registry: Path | None = None  # YAML overriding registry entries
+    ray: bool = False
+    ray_address: str | None = None
+    workers: int = 2
+    progress: bool = True
+    cache: bool = True  # build the sampling cache after writing
+
+
+@dataclass(frozen=True)
+class ShardJob:
+    recipe: str
+    source: Path  # the dataset's version folder
+    shard: Shard
+    limit: int  # records of this shard to convert (a prefix)
+
+
+@dataclass
+class ShardResult:
+    episodes: int = 0
+    frames: int = 0
+    dropped: int = 0  # episodes a recipe's keep_if removed
+    skipped: list[dict] = field(default_factory=list)
+
+
+def _latest_version(folder: Path) -> Path | None:
+    versions = [p for p in folder.iterdir() if p.is_dir() and is_dataset_dir(p)]
+    return max(versions, key=lambda p: tuple(int(x) if x.isdigit() else 0 for x in p.name.split(".")), default=None)
+
+
+def find_sources(src: Path, registry: Registry, names: list[str] | None) -> list[tuple[Recipe, Path]]:
+    """(recipe, version folder) of every dataset to convert."""
+    if not src.exists():
+        raise RldsError(f"{src}: no such folder")
+    if is_dataset_dir(src) or (src / "dataset_info.json").exists() or (src / "features.json").exists():
+        RldsDataset(src)  # a half dataset folder gets its own error
+        found = {src.parent.name: src}
+    else:
+        found = {p.name: v for p in sorted(src.iterdir()) if p.is_dir() and (v := _latest_version(p))}
+        if not found:
+            raise RldsError(f"{src}: neither a TFDS data_dir (<name>/<version>/dataset_info.json) nor a dataset folder")
+    by_recipe: dict[str, tuple[Recipe, Path]] = {}
+    for dirname, path in found.items():
+        recipe = registry.resolve(dirname) or registry.resolve(RldsDataset(path).name)
+        if recipe is None:
+            if names is None:
+                continue  # a folder the registry does not know is left alone unless asked for
+            raise RegistryError(f"{path}: {dirname!r} is not in the OXE registry (pass --registry to add it)")
+        by_recipe[recipe.name] = (recipe, path)
+    if names is None:
+        if not by_recipe:
+            raise RegistryError(f"{src}: none of {', '.join(found)} is an OXE dataset of the registry")
+        return sorted(by_recipe.values(), key=lambda rp: rp[0].name)
+    out = []
+    for n in names:
+        recipe = registry.get(n)  # unknown names: error with close matches
+        if recipe.name not in by_recipe:
+            raise RldsError(f"{src}: dataset {n!r} not found (looked for {', '.join((recipe.name, *recipe.aliases))}; "
+                            f"found {', '.join(found)})")
+        out.append(by_recipe[recipe.name])
+    return out
+
+
+def schema_for(recipe: Recipe, rlds: RldsDataset) -> DatasetSchema:
+    obs = rlds.features["steps"].feature["observation"]
+    spec: dict = {}
+    if recipe.state_names:
+        spec["observation.state"] = {"dtype": "float32", "shape": [len(recipe.state_names)],
+                                     "names": list(recipe.state_names)}
+    spec["action"] = {"dtype": "float32", "shape": [7], "names": ACTION_NAMES}
+    for slot, key in recipe.cameras.items():
+        spec[f"observation.images.{slot}"] = {"dtype": "video", "shape": list(obs[key].shape)}
+    source = {"converter": "converters.oxe", "dataset": recipe.name, "tfds_name": rlds.name, "version": rlds.version,
+              "source_path": str(rlds.path), "cameras": recipe.cameras, "depth_not_converted": list(recipe.depth),
+              "action_encoding": "delta EEF xyz + rpy + gripper (absolute, 1 = open), Octo/OpenVLA standardization",
+              "registry_entry": recipe.raw, "doubt": recipe.doubt}
+    if recipe.fps != recipe.store_fps:
+        source["true_fps"] = recipe.fps  # frames kept as recorded; the sampler's seconds use this rate
+    return DatasetSchema(fps=recipe.store_fps, features=FeatureSet.from_dict(spec), robot_type=recipe.name,
+                         source=source)
+
+
+def shard_jobs(sources: list[tuple[Recipe, Path]], split: str, max_episodes: int | None) -> list[ShardJob]:
+    jobs = []
+    for recipe, path in sources:
+        left = max_episodes
+        for shard in RldsDataset(path).shards(split):
+            take = shard.episodes if left is None else min(shard.episodes, left)
+            if take > 0:
+                jobs.append(ShardJob(recipe.name, path, shard, take))
+            if left is not None:
+                left -= take
+    return jobs
+
+
+def episode_key(shard: Shard, record: int) -> str:
+    return f"{shard.split}/{shard.index:05d}/{record:09d}"
+
+
+def convert_shard(job: ShardJob, recipe: Recipe, rlds: RldsDataset, writer: DatasetWriter, skip_bad: bool,
+                  on_episode=None) -> ShardResult:
+    """Convert one shard's first `job.limit` records into `writer` (skipping keys already done)."""
+    res = ShardResult()
+    keys = [episode_key(job.shard, r) for r in range(job.limit)]
+    if all(writer.done(k) for k in keys):
+        return res  # finished by an earlier run: not even read
+    try:
+        for record, payload in rlds.records(job.shard):
+            if record >= job.limit:
+                break
+            key = keys[record]
+            if writer.done(key):
+                continue
+            where = f"{job.shard.path}: record {record}"
+            try:
+                std = standardize(recipe, rlds.decode(job.shard, record, payload), where)
+            except (EpisodeError, DecodeError) as exc:
+                if not skip_bad:
+                    raise
+                res.skipped.append({"dataset": recipe.name, "shard": str(job.shard.path), "record": record,
+                                    "error": str(exc)})
+                continue
+            if std is None:
+                res.dropped += 1
+                continue
+            writer.add_episode(key, std.columns, std.tasks)
+            res.episodes += 1
+            res.frames += std.length
+            if on_episode:
+                on_episode(std.length)
+    except RecordError as exc:  # framing or decoding broke: the rest of this shard cannot be trusted
+        if not skip_bad:
+            raise
+        res.skipped.append({"dataset": recipe.name, "shard": str(exc.path), "record": exc.record, "error": str(exc)})
+    return res
+
+
+class Progress(tqdm):
+    """Episodes with a frames-per-second figure beside them."""
+
+    def __init__(self, total: int, enabled: bool):
+        super().__init__(total=total, desc="oxe", unit="ep", disable=not enabled)
+        self.frames, self.t0 = 0, time.perf_counter()
+
+    def episode(self, frames: int, episodes: int = 1) -> None:
+        self.frames += frames
+        self.update(episodes)
+        self.set_postfix_str(f"{self.frames / max(time.perf_counter() - self.t0, 1e-9):.0f} frames/s")
+
+
+def _in_process(jobs: list[ShardJob], registry: Registry, store: Path, opt: OxeOptions, bar) -> list[ShardResult]:
+    results = []
+    writers: dict[str, DatasetWriter] = {}
+    try:
+        for job in jobs:
+            recipe, rlds = registry.get(job.recipe), RldsDataset(job.source)
+            if job.recipe not in writers:
+                writers[job.recipe] = DatasetWriter(store, recipe.name, schema_for(recipe, rlds))
+            results.append(convert_shard(job, recipe, rlds, writers[job.recipe], opt.skip_bad, bar.episode))
+    except BaseException:
+        for w in writers.values():
+            w.close(seal_staged=False)  # staged episodes stay; the next run seals them
+        raise
+    for w in writers.values():
+        w.close()
+    return results
+
+
+def run_oxe(src: str | Path, store: str | Path, opt: OxeOptions) -> dict:
+    src, store = Path(src), Path(store)
+    registry = Registry(opt.registry)
+    sources = find_sources(src, registry, opt.datasets)
+    jobs = shard_jobs(sources, opt.split, opt.max_episodes)
+    total = sum(j.limit for j in jobs)
+    names = [r.name for r, _ in sources]
+    print(f"converting {len(names)} dataset(s) ({', '.join(names)}): {total} episodes in {len(jobs)} shard(s)"
+          f"{' on Ray' if opt.ray else ''}")
+    t0 = time.perf_counter()
+    with Progress(total, opt.progress) as bar:
+        if opt.ray:
+            from converters.oxe.ray_jobs import run_on_ray
+
+            results = run_on_ray(jobs, registry, store, opt, bar)
+        else:
+            results = _in_process(jobs, registry, store, opt, bar)
+    seconds = time.perf_counter() - t0
+    report = {"src": str(src), "store": str(store), "datasets": names, "split": opt.split, "ray": opt.ray,
+              "seconds": round(seconds, 3), "episodes": sum(r.episodes for r in results),
+              "frames": sum(r.frames for r in results), "dropped_by_keep_if": sum(r.dropped for r in results),
+              "skipped": [s for r in results for s in r.skipped]}
+    report["episodes_per_second"] = round(report["episodes"] / seconds, 2) if seconds else None
+    report["frames_per_second"] = round(report["frames"] / seconds, 1) if seconds else None
+    report["store_episodes"] = {n: read_info(store / n)["total_episodes"] for n in names
+                                if (store / n / "meta" / "info.json").exists()}
+    if opt.cache:
+        for n in names:
+            if (store / n / "meta" / "info.json").exists():
+                build_cache(store / n, progress=opt.progress)
+    path = store / ".reports" / f"convert-oxe-{time.strftime('%Y%m%d-%H%M%S')}.json"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_json(path, report)
+    report["report_path"] = str(path)
+    print(f"{report['episodes']} episodes, {report['frames']} frames in {seconds:.1f}s "
+          f"({report['episodes_per_second']} episodes/s, {report['frames_per_second']} frames/s); "
+          f"{len(report['skipped'])} skipped; report: {path}")
+    for s in report["skipped"]:
+        print(f"  skipped: {s['error']}")
+    return report
+

@@ -1,0 +1,150 @@
+"""One decoded RLDS episode -> the store's columns, following a registry recipe.
+
+Target conventions (Octo/OpenVLA's `EEF_POS`): action = [dx, dy, dz, droll, dpitch, dyaw,
+gripper] with the gripper absolute, 1 = open, 0 = closed; state = the recipe's parts with a
+name per dimension; images RGB uint8 per view slot; the instruction per frame.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from converters.oxe.registry import Part, Recipe
+from lola_data.errors import LolaDataError
+
+ACTION_NAMES = ["delta_ee_x", "delta_ee_y", "delta_ee_z", "delta_ee_roll", "delta_ee_pitch", "delta_ee_yaw",
+                "gripper_open"]
+
+
+class EpisodeError(LolaDataError):
+    """A decoded episode cannot be standardized (empty, a key missing, wrong widths)."""
+
+
+@dataclass(frozen=True)
+class Standardized:
+    columns: dict[str, np.ndarray]
+    tasks: list[str]
+
+    @property
+    def length(self) -> int:
+        return len(self.tasks)
+
+
+# --- gripper operations (the semantics Octo's data_utils documents) -------------------------
+
+def binarize(x: np.ndarray) -> np.ndarray:
+    """> 0.95 open (1), < 0.05 closed (0); values in between take the next decisive value."""
+    out = np.empty_like(x, dtype=np.float32)
+    carry = float(x[-1])
+    for i in range(len(x) - 1, -1, -1):
+        if x[i] > 0.95 or x[i] < 0.05:
+            carry = 1.0 if x[i] > 0.95 else 0.0
+        out[i] = carry
+    return out
+
+
+def rel2abs(x: np.ndarray) -> np.ndarray:
+    """Relative commands (> 0.1 close, < -0.1 open) held as an absolute state (1 open, 0 closed);
+    before the first command the gripper is in the opposite state of it (open if none)."""
+    cmd = np.where(x < -0.1, 1.0, np.where(x > 0.1, -1.0, 0.0))  # +1 opening, -1 closing
+    nonzero = np.flatnonzero(cmd)
+    state = -cmd[nonzero[0]] if nonzero.size else 1.0
+    out = np.empty_like(x, dtype=np.float32)
+    for i, c in enumerate(cmd):
+        state = c if c != 0 else state
+        out[i] = state
+    return out / 2 + 0.5
+
+
+GRIPPER = {"binarize": binarize, "rel2abs": rel2abs, "invert": lambda x: 1 - x, "clip": lambda x: np.clip(x, 0, 1)}
+
+
+def quat2euler(q: np.ndarray) -> np.ndarray:
+    """(x, y, z, w) quaternions [T, 4] -> roll, pitch, yaw [T, 3] (intrinsic z-y-x, radians)."""
+    x, y, z, w = q.T
+    roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    pitch = np.arcsin(np.clip(2 * (w * y - z * x), -1, 1))
+    yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return np.stack([roll, pitch, yaw], 1)
+
+
+# --- reading a recipe's parts out of the steps -------------------------------------------------
+
+def _lookup(step: dict, key: str) -> Any:
+    node: Any = step
+    for part in key.split("."):
+        if not isinstance(node, dict) or part not in node:
+            raise KeyError(key)
+        node = node[part]
+    return node
+
+
+def _column(steps: list[dict], key: str) -> np.ndarray:
+    return np.stack([np.asarray(_lookup(s, key)) for s in steps])
+
+
+def _part(steps: list[dict], p: Part) -> np.ndarray:
+    t = len(steps)
+    if p.zeros:
+        return np.zeros((t, p.zeros), np.float32)
+    if p.const is not None:
+        return np.full((t, 1), p.const, np.float32)
+    arr = _column(steps, p.key).astype(np.float32).reshape(t, -1)[:, p.start:p.stop]
+    if p.wrap == "invert":
+        return 1 - arr
+    if p.wrap == "quat2euler":
+        return quat2euler(arr).astype(np.float32)
+    return arr
+
+
+def _vector(steps: list[dict], parts: tuple[Part, ...]) -> np.ndarray:
+    if not parts:
+        return np.zeros((len(steps), 0), np.float32)
+    return np.concatenate([_part(steps, p) for p in parts], axis=1)
+
+
+def _instruction(value: Any, codepoints: bool) -> str:
+    if codepoints:
+        codes = np.asarray(value).astype(np.int64)
+        return bytes(codes[codes > 0].astype(np.uint8)).decode("utf-8", errors="replace")
+    return value.decode("utf-8", errors="replace") if isinstance(value, bytes) else str(value)
+
+
+def standardize(recipe: Recipe, episode: dict, where: str) -> Standardized | None:
+    """Columns and per-frame tasks of one episode; None when the recipe's `keep_if` drops it."""
+    if recipe.keep_if and not bool(episode.get(recipe.keep_if, True)):
+        return None
+    steps = list(episode["steps"])
+    if not steps:
+        raise EpisodeError(f"{where}: empty episode (no steps)")
+    try:
+        state = _vector(steps, recipe.state)
+        action = _vector(steps, recipe.action)
+        tasks = [_instruction(_lookup(s, recipe.language_key), recipe.language_codepoints) for s in steps]
+        images = {slot: _column(steps, f"observation.{key}") for slot, key in recipe.cameras.items()}
+    except KeyError as exc:
+        raise EpisodeError(f"{where}: step key {exc.args[0]!r} is missing (registry entry {recipe.name!r})") from exc
+    if action.shape[1] != 7:
+        raise EpisodeError(f"{where}: the action recipe gives {action.shape[1]} dims, not 7")
+    if state.shape[1] != len(recipe.state_names):
+        raise EpisodeError(f"{where}: the state recipe gives {state.shape[1]} dims for {len(recipe.state_names)} names")
+    for op in recipe.gripper:
+        action[:, 6] = GRIPPER[op](action[:, 6])
+    if recipe.relabel == "state_delta":  # Bridge: movement from consecutive states; the last step has no next
+        if len(steps) < 2:
+            raise EpisodeError(f"{where}: relabeling needs at least 2 steps, the episode has {len(steps)}")
+        action[:-1, :6] = state[1:, :6] - state[:-1, :6]
+        action, state, tasks = action[:-1], state[:-1], tasks[:-1]
+        images = {k: v[:-1] for k, v in images.items()}
+    action[:, 6] = np.clip(action[:, 6], 0, 1)
+    for slot, key in recipe.cameras.items():
+        if key in recipe.bgr:
+            images[slot] = images[slot][..., ::-1]
+    columns = {"action": action}
+    if state.shape[1]:
+        columns["observation.state"] = state
+    columns.update({f"observation.images.{slot}": np.ascontiguousarray(img) for slot, img in images.items()})
+    return Standardized(columns, tasks)
