@@ -1,10 +1,11 @@
 """`lola-data demo`: the main job on data the project generates itself.
 
-So far: generate three small robot datasets (different camera sets and frame rates), write
+So far: generate three small robot datasets (different camera sets and frame rates) and write
 them through the store writer (with small file caps so several data and video files are
-produced), validate the store, print its inspect table, build the sampling caches, and mix
-them with `mixtures/demo.yaml` exactly as training would (report, index and preview).
-Later capabilities (converters, training) extend this script.
+produced); generate two small RLDS datasets in the real TFDS on-disk format and convert them
+with `convert oxe`; validate the store, print its inspect table, build the sampling caches,
+and mix everything with `mixtures/demo.yaml` exactly as training would (report, index and
+preview). Later capabilities (more converters, training) extend this script.
 """
 
 from __future__ import annotations
@@ -18,6 +19,8 @@ import cv2
 import numpy as np
 from tqdm import tqdm
 
+from converters.oxe.convert import OxeOptions, run_oxe
+from converters.oxe.demo_sources import write_demo_sources
 from lola_data import synthetic
 from lola_data.cache import build_store_cache
 from lola_data.store.reader import DatasetReader
@@ -63,7 +66,7 @@ def run(out: Path, length: int = 40, seed: int = 0, samples: int = 2048) -> dict
     store = out / "store"
     reports = out / "reports"
     reports.mkdir(parents=True)
-    print(f"[1/5] writing {len(DATASETS)} synthetic datasets ({length} frames per episode) -> {store}")
+    print(f"[1/6] writing {len(DATASETS)} synthetic datasets ({length} frames per episode) -> {store}")
     t0 = time.perf_counter()
     frames = 0
     for name, cameras, fps, episodes in DATASETS:
@@ -71,23 +74,27 @@ def run(out: Path, length: int = 40, seed: int = 0, samples: int = 2048) -> dict
         frames += _write(store, name, cameras, fps, episodes, length, seed)
     write_s = time.perf_counter() - t0
     print(f"      {frames} frames in {write_s:.1f}s ({frames / write_s:.0f} frames/s)")
-    print("[2/5] validating the store")
+    print(f"[2/6] generating two RLDS datasets (TFDS format) in {out / 'sources' / 'oxe'} and converting them")
+    src = write_demo_sources(out / "sources" / "oxe")
+    oxe = run_oxe(src, store, OxeOptions(cache=False))
+    print("[3/6] validating the store")
     summary = validate_store(store)
     print(f"      valid: {json.dumps(summary)}")
-    print("[3/5] inspect")
+    print("[4/6] inspect")
     print(render(store))
     sheet = _camera_sheet(store / "demo_synthetic", reports / "cameras.png", length)
     print(f"camera views read back from the store: {sheet}")
-    print("[4/5] building the sampling caches (224 JPEG current views, 112 raw history frames)")
+    print("[5/6] building the sampling caches (224 JPEG current views, 112 raw history frames)")
     caches = build_store_cache(store)
     for name, m in caches.items():
         print(f"      {name}: {sum(m['bytes'].values()) / 2**20:.1f} MiB in {m['build_seconds']}s")
-    print(f"[5/5] mixing {samples} samples with {DEMO_SPEC.name}, assembled exactly as training would")
+    print(f"[6/6] mixing {samples} samples with {DEMO_SPEC.name}, assembled exactly as training would")
     opt = MixOptions(samples=samples, report=reports / "mix.json", dump_index=reports / "mix-index.parquet",
                      preview=reports / "mix-preview.png")
     mix = run_mix(DEMO_SPEC, store, opt)
     print(f"mix report: {opt.report}\nmix index: {opt.dump_index}\nmix preview: {opt.preview}")
     report = {"store": str(store), "write_seconds": round(write_s, 3), "frames": frames, "validate": summary,
+              "oxe": {k: oxe[k] for k in ("datasets", "episodes", "frames", "episodes_per_second")},
               "mix": {"samples": mix["samples"], "samples_per_second": mix["samples_per_second"],
                       "max_running_deviation": mix["max_running_deviation"]}}
     (reports / "demo.json").write_text(json.dumps(report, indent=2))

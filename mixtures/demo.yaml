@@ -21,13 +21,20 @@ sample:
 
 datasets:
   - name: demo_synthetic
-    weight: 60
+    weight: 40
     note: three cameras at 10 fps
   - name: demo_two_cam
-    weight: 30
+    weight: 20
     note: primary + wrist only at 5 fps, so the secondary slot is masked
+  - name: bridge_dataset
+    aliases: [bridge_orig]
+    weight: 20
+    note: generated in the TFDS format and converted by `convert oxe`
+  - name: fractal20220817_data
+    weight: 15
+    note: generated in the TFDS format and converted by `convert oxe` (3 Hz)
   - name: demo_one_cam
-    weight: 10
+    weight: 5
     views: {primary: top}  # this robot's only camera is called `top`
     history_spacing_s: 0.5
     note: one camera at 15 fps
