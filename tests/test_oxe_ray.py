@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from converters.oxe.convert import OxeOptions, run_oxe
-from converters.oxe.ray_jobs import KILL_ONCE_ENV
+from converters.ray_pool import KILL_ONCE_ENV
 from lola_data.store import DatasetReader, validate_dataset
 from oxe_helpers import fixture_dataset
 

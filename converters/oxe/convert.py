@@ -209,9 +209,9 @@ def run_oxe(src: str | Path, store: str | Path, opt: OxeOptions) -> dict:
     t0 = time.perf_counter()
     with Progress(total, opt.progress) as bar:
         if opt.ray:
-            from converters.oxe.ray_jobs import run_on_ray
+            from converters.oxe.ray_jobs import run_jobs_on_ray
 
-            results = run_on_ray(jobs, registry, store, opt, bar)
+            results = run_jobs_on_ray(jobs, registry, store, opt, bar)
         else:
             results = _in_process(jobs, registry, store, opt, bar)
     seconds = time.perf_counter() - t0
