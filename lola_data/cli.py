@@ -9,7 +9,6 @@ from pathlib import Path
 from lola_data.errors import LolaDataError, NotImplementedYet
 
 _LATER = {
-    "convert agibot": "issue #6 (AgiBot World converter)",
     "convert franka": "issue #5 (Franka teleoperation and MCAP converter)",
     "train": "issue #7 (slim LoLA trainer)",
     "teleop": "issue #5 (Franka teleoperation)",
@@ -65,6 +64,32 @@ def _add_convert_oxe(conv) -> None:
     c.add_argument("--registry", help="YAML overriding or adding registry entries (see converters/oxe/registry.yaml)")
     c.add_argument("--no-cache", action="store_true", help="do not build the sampling cache afterwards")
     c.set_defaults(func=_convert_oxe)
+
+
+def _convert_agibot(args: argparse.Namespace) -> None:
+    from converters.agibot.convert import AgibotOptions, run_agibot
+    from converters.agibot.layout import DEFAULT_CAMERAS
+
+    try:
+        tasks = [int(t) for t in args.tasks.split(",")] if args.tasks else None
+    except ValueError:
+        raise LolaDataError(f"--tasks takes comma-separated task ids, got {args.tasks!r}") from None
+    cameras = tuple(args.cameras.split(",")) if args.cameras else DEFAULT_CAMERAS
+    run_agibot(args.src, args.out, AgibotOptions(tasks=tasks, cameras=cameras, ray=args.ray is not None,
+                                                 ray_address=args.ray or None, workers=args.workers,
+                                                 cache=not args.no_cache))
+
+
+def _add_convert_agibot(conv) -> None:
+    c = conv.add_parser("agibot", help="AgiBot World raw release (task JSON + h5 + mp4) -> store")
+    c.add_argument("src", help="the release root (task_info/, observations/, proprio_stats/, parameters/)")
+    c.add_argument("--out", required=True, help="the store")
+    c.add_argument("--tasks", help="comma-separated task ids (default: all)")
+    c.add_argument("--cameras", help="comma-separated cameras (default: head,hand_left,hand_right; fisheye opt-in)")
+    c.add_argument("--ray", nargs="?", const="", metavar="ADDRESS", help="run episode jobs on Ray")
+    c.add_argument("--workers", type=int, default=2, help="CPUs of the local Ray cluster (default 2)")
+    c.add_argument("--no-cache", action="store_true", help="do not build the sampling cache afterwards")
+    c.set_defaults(func=_convert_agibot)
 
 
 def _mix(args: argparse.Namespace) -> None:
@@ -158,7 +183,8 @@ def build_parser() -> argparse.ArgumentParser:
     conv = sub.add_parser("convert", help="convert a source format into the store").add_subparsers(
         dest="source", required=True)
     _add_convert_oxe(conv)
-    for src in ("agibot", "franka"):
+    _add_convert_agibot(conv)
+    for src in ("franka",):
         c = conv.add_parser(src, help=f"(not yet) owned by {_LATER['convert ' + src]}")
         c.add_argument("src")
         c.add_argument("--out", required=True)

@@ -3,7 +3,8 @@
 So far: generate three small robot datasets (different camera sets and frame rates) and write
 them through the store writer (with small file caps so several data and video files are
 produced); generate two small RLDS datasets in the real TFDS on-disk format and convert them
-with `convert oxe`; validate the store, print its inspect table, build the sampling caches,
+with `convert oxe`; generate a small AgiBot World raw release (two tasks, one episode with a
+short action array, one corrupt) and convert it with `convert agibot`; validate the store, print its inspect table, build the sampling caches,
 and mix everything with `mixtures/demo.yaml` exactly as training would (report, index and
 preview). Later capabilities (more converters, training) extend this script.
 """
@@ -19,6 +20,8 @@ import cv2
 import numpy as np
 from tqdm import tqdm
 
+from converters.agibot.convert import AgibotOptions, run_agibot
+from converters.agibot.raw_writer import EpisodeSpec, write_release
 from converters.oxe.convert import OxeOptions, run_oxe
 from converters.oxe.demo_sources import write_demo_sources
 from lola_data import synthetic
@@ -31,6 +34,10 @@ from lola_data.store.writer import DatasetWriter, episode_key
 from lola_data.stream.run import MixOptions, run_mix
 
 DEMO_SPEC = Path(__file__).parents[1] / "mixtures" / "demo.yaml"
+# two AgiBot tasks: one episode's end-effector commands cover only 12 of its 45 frames, and one
+# episode's action array is longer than its frames (corrupt: skipped and reported)
+AGIBOT_TASKS = {327: [EpisodeSpec(1, 45), EpisodeSpec(2, 45, short_action={"action/end": 12})],
+                390: [EpisodeSpec(3, 36), EpisodeSpec(4, 30, long_action=True)]}
 # (name, cameras, fps, episodes): the datasets mixtures/demo.yaml names
 DATASETS = [("demo_synthetic", ("primary", "secondary", "wrist"), 10, 12),
             ("demo_two_cam", ("primary", "wrist"), 5, 6),
@@ -66,7 +73,7 @@ def run(out: Path, length: int = 40, seed: int = 0, samples: int = 2048) -> dict
     store = out / "store"
     reports = out / "reports"
     reports.mkdir(parents=True)
-    print(f"[1/6] writing {len(DATASETS)} synthetic datasets ({length} frames per episode) -> {store}")
+    print(f"[1/7] writing {len(DATASETS)} synthetic datasets ({length} frames per episode) -> {store}")
     t0 = time.perf_counter()
     frames = 0
     for name, cameras, fps, episodes in DATASETS:
@@ -74,27 +81,31 @@ def run(out: Path, length: int = 40, seed: int = 0, samples: int = 2048) -> dict
         frames += _write(store, name, cameras, fps, episodes, length, seed)
     write_s = time.perf_counter() - t0
     print(f"      {frames} frames in {write_s:.1f}s ({frames / write_s:.0f} frames/s)")
-    print(f"[2/6] generating two RLDS datasets (TFDS format) in {out / 'sources' / 'oxe'} and converting them")
+    print(f"[2/7] generating two RLDS datasets (TFDS format) in {out / 'sources' / 'oxe'} and converting them")
     src = write_demo_sources(out / "sources" / "oxe")
     oxe = run_oxe(src, store, OxeOptions(cache=False))
-    print("[3/6] validating the store")
+    print(f"[3/7] generating an AgiBot World raw release in {out / 'sources' / 'agibot'} and converting it")
+    raw = write_release(out / "sources" / "agibot", AGIBOT_TASKS)
+    agibot = run_agibot(raw, store, AgibotOptions(cache=False))
+    print("[4/7] validating the store")
     summary = validate_store(store)
     print(f"      valid: {json.dumps(summary)}")
-    print("[4/6] inspect")
+    print("[5/7] inspect")
     print(render(store))
     sheet = _camera_sheet(store / "demo_synthetic", reports / "cameras.png", length)
     print(f"camera views read back from the store: {sheet}")
-    print("[5/6] building the sampling caches (224 JPEG current views, 112 raw history frames)")
+    print("[6/7] building the sampling caches (224 JPEG current views, 112 raw history frames)")
     caches = build_store_cache(store)
     for name, m in caches.items():
         print(f"      {name}: {sum(m['bytes'].values()) / 2**20:.1f} MiB in {m['build_seconds']}s")
-    print(f"[6/6] mixing {samples} samples with {DEMO_SPEC.name}, assembled exactly as training would")
+    print(f"[7/7] mixing {samples} samples with {DEMO_SPEC.name}, assembled exactly as training would")
     opt = MixOptions(samples=samples, report=reports / "mix.json", dump_index=reports / "mix-index.parquet",
                      preview=reports / "mix-preview.png")
     mix = run_mix(DEMO_SPEC, store, opt)
     print(f"mix report: {opt.report}\nmix index: {opt.dump_index}\nmix preview: {opt.preview}")
     report = {"store": str(store), "write_seconds": round(write_s, 3), "frames": frames, "validate": summary,
               "oxe": {k: oxe[k] for k in ("datasets", "episodes", "frames", "episodes_per_second")},
+              "agibot": {"episodes": agibot["episodes"], "skipped": agibot["skipped"]},
               "mix": {"samples": mix["samples"], "samples_per_second": mix["samples_per_second"],
                       "max_running_deviation": mix["max_running_deviation"]}}
     (reports / "demo.json").write_text(json.dumps(report, indent=2))

@@ -15,24 +15,28 @@ sample:
     size: 112
   resize: stretch         # stretch | pad | crop
   action_horizon: 16
-  state_width: 32
-  action_width: 32
+  state_width: 48          # AgiBot World's state is 40-d, its action 36-d
+  action_width: 48
   normalization: mean_std # or q01_q99
 
 datasets:
   - name: demo_synthetic
-    weight: 40
+    weight: 35
     note: three cameras at 10 fps
   - name: demo_two_cam
     weight: 20
     note: primary + wrist only at 5 fps, so the secondary slot is masked
   - name: bridge_dataset
     aliases: [bridge_orig]
-    weight: 20
+    weight: 15
     note: generated in the TFDS format and converted by `convert oxe`
   - name: fractal20220817_data
     weight: 15
     note: generated in the TFDS format and converted by `convert oxe` (3 Hz)
+  - name: agibot_world
+    weight: 10
+    views: {wrist: wrist_left}   # two-armed: the left wrist camera fills the wrist slot
+    note: generated raw release converted by `convert agibot` (30 fps, sub-task text per frame)
   - name: demo_one_cam
     weight: 5
     views: {primary: top}  # this robot's only camera is called `top`

@@ -30,8 +30,8 @@ sample:
     size: 112
   resize: stretch
   action_horizon: 16
-  state_width: 32
-  action_width: 32
+  state_width: 48          # AgiBot World's state is 40-d, its action 36-d
+  action_width: 48
   normalization: q01_q99
 
 datasets:
@@ -63,4 +63,5 @@ datasets:
   - {name: bc_z, weight: 7.7}
   - {name: fmb, aliases: [fmb_dataset], weight: 8.9}
   - {name: dobbe, weight: 1.6, note: 3.75 Hz source stored at 4 fps; history spacing uses the true rate}
-  - {name: agibot_world, aliases: [agibot], weight: 7.1, note: 'AgiBot World (108.5 - 101.4)'}
+  - {name: agibot_world, aliases: [agibot], weight: 7.1, views: {wrist: wrist_left},
+     note: 'AgiBot World (108.5 - 101.4)'}

@@ -1,0 +1,188 @@
+"""`lola-data convert agibot`: a raw AgiBot World release -> the store's `agibot_world` dataset.
+
+One job per episode, keyed `task-<id>/episode-<id>`, so a re-run skips what is already sealed
+or staged and the episode order is (task, episode) whatever ran the jobs. Episodes that
+cannot be converted are skipped with their reason in the report (STORE/.reports/); the
+per-episode task name, scene text and sub-task segments go to the dataset's
+`lola/agibot_episodes.jsonl`.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import av
+from tqdm import tqdm
+
+from converters.agibot import vectors
+from converters.agibot.episode import EpisodeSkip, load_episode
+from converters.agibot.layout import CAMERAS, DEFAULT_CAMERAS, FPS, AgibotError, EpisodeRef, RawRelease
+from lola_data.cache import build_cache
+from lola_data.errors import LolaDataError
+from lola_data.store import DatasetSchema, DatasetWriter, FeatureSet
+from lola_data.store import layout as store_layout
+from lola_data.store.atomic import FileLock, atomic_write, atomic_write_json
+
+NAME = "agibot_world"
+META_FILE = "lola/agibot_episodes.jsonl"
+
+
+@dataclass
+class AgibotOptions:
+    tasks: list[int] | None = None
+    cameras: tuple[str, ...] = DEFAULT_CAMERAS
+    ray: bool = False
+    ray_address: str | None = None
+    workers: int = 2
+    progress: bool = True
+    cache: bool = True
+
+
+@dataclass
+class EpisodeResult:
+    key: str
+    frames: int = 0
+    skipped: str | None = None
+    notes: list[str] = field(default_factory=list)
+
+
+def schema_for(release: RawRelease, first: EpisodeRef, cameras: tuple[str, ...]) -> DatasetSchema:
+    spec: dict = {"observation.state": {"dtype": "float32", "shape": [len(vectors.STATE_NAMES)],
+                                        "names": vectors.STATE_NAMES},
+                  "action": {"dtype": "float32", "shape": [len(vectors.ACTION_NAMES)], "names": vectors.ACTION_NAMES}}
+    for cam in cameras:
+        path = release.video(first, cam)
+        try:
+            with av.open(str(path)) as c:
+                s = c.streams.video[0]
+                shape = [s.height, s.width, 3]
+        except (av.FFmpegError, OSError) as exc:
+            raise AgibotError(f"{path}: cannot read the first episode's {cam} video to size the dataset ({exc})") from exc
+        spec[f"observation.images.{CAMERAS[cam]}"] = {"dtype": "video", "shape": shape}
+    source = {"converter": "converters.agibot", "dataset": NAME, "source_path": str(release.root),
+              "cameras": {cam: CAMERAS[cam] for cam in cameras}, "fps": FPS,
+              "state_order": "arm-major, left then right: joints 1-7, gripper opening (mm), ee xyz, ee quaternion "
+                             "xyzw; head yaw/pitch; waist pitch/lift; base xy + quaternion xyzw",
+              "action_encoding": "absolute commands in the state's order; gripper as 1 - closedness (1 = open); "
+                                 "base as forward velocity and yaw rate",
+              "episode_meta": META_FILE}
+    return DatasetSchema(fps=FPS, features=FeatureSet.from_dict(spec), robot_type="AgiBot_A2D", source=source)
+
+
+def _meta_path(store: Path, key: str) -> Path:
+    return store_layout.staging_dir(store, NAME) / "meta" / (key.replace("/", "__") + ".json")
+
+
+def _stage_meta(store: Path, key: str, meta: dict) -> None:
+    path = _meta_path(store, key)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_json(path, {"key": key, **meta})
+
+
+def convert_episode(release: RawRelease, ref: EpisodeRef, writer: DatasetWriter, cameras: tuple[str, ...],
+                    on_episode=None) -> EpisodeResult:
+    res = EpisodeResult(ref.key)
+    if writer.done(ref.key):
+        return res
+    try:
+        loaded = load_episode(release, ref, cameras)
+    except EpisodeSkip as exc:
+        res.skipped = str(exc)
+        return res
+    _stage_meta(writer.store, ref.key, loaded.meta)  # before the episode: a staged episode has its meta
+    try:
+        writer.add_episode(ref.key, loaded.columns, loaded.tasks)
+    except LolaDataError as exc:  # e.g. a camera whose size differs from the dataset's
+        _meta_path(writer.store, ref.key).unlink(missing_ok=True)
+        res.skipped = f"task {ref.task_id} episode {ref.episode_id}: {exc}"
+        return res
+    res.frames, res.notes = len(loaded.tasks), loaded.notes
+    if on_episode:
+        on_episode(res.frames)
+    return res
+
+
+def _merge_meta(store: Path) -> None:
+    """Fold staged per-episode metadata into lola/agibot_episodes.jsonl, under the seal lock."""
+    stage = store_layout.staging_dir(store, NAME)
+    staged = sorted((stage / "meta").glob("*.json")) if (stage / "meta").is_dir() else []
+    root = store / NAME
+    if not staged or not (root / store_layout.INFO_PATH).exists():
+        return
+    with FileLock(stage / ".lock"):
+        path = root / META_FILE
+        rows = {}
+        if path.exists():
+            rows = {json.loads(line)["key"]: line for line in path.read_text().splitlines() if line}
+        for p in staged:
+            row = json.loads(p.read_text())
+            rows[row["key"]] = json.dumps(row)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.unlink(missing_ok=True)  # hard-linked into earlier snapshots: never write through it
+        atomic_write(path, ("\n".join(rows[k] for k in sorted(rows)) + "\n").encode())
+        for p in staged:
+            p.unlink()
+
+
+def _episode_task(root: str, task_id: int, episode_id: int, store: str, cameras: tuple[str, ...]) -> EpisodeResult:
+    from converters.ray_pool import maybe_die
+
+    release = RawRelease(root)
+    ref = next(r for r in release.episodes(task_id) if r.episode_id == episode_id)
+    first = release.episodes(release.task_ids()[0])[0]
+    writer = DatasetWriter(Path(store), NAME, schema_for(release, first, cameras), threads=1, auto_seal=False)
+    try:
+        return convert_episode(release, ref, writer, cameras, maybe_die)
+    finally:
+        writer.close(seal_staged=False)
+
+
+def run_agibot(src: str | Path, store: str | Path, opt: AgibotOptions) -> dict:
+    release, store = RawRelease(src), Path(store)
+    unknown = [c for c in opt.cameras if c not in CAMERAS]
+    if unknown:
+        raise AgibotError(f"unknown camera(s) {', '.join(unknown)} (known: {', '.join(CAMERAS)})")
+    tasks = opt.tasks or release.task_ids()
+    refs = [ref for t in tasks for ref in release.episodes(t)]
+    if not refs:
+        raise AgibotError(f"{release.root}: no episodes in task(s) {', '.join(map(str, tasks))}")
+    schema = schema_for(release, refs[0], opt.cameras)
+    print(f"converting {len(refs)} AgiBot World episodes of {len(tasks)} task(s) -> {store / NAME}"
+          f"{' on Ray' if opt.ray else ''}")
+    results: list[EpisodeResult] = []
+    t0 = time.perf_counter()
+    with tqdm(total=len(refs), desc="agibot", unit="ep", disable=not opt.progress) as bar:
+        if opt.ray:
+            from converters.ray_pool import run_on_ray
+
+            jobs = [(str(release.root), r.task_id, r.episode_id, str(store), opt.cameras) for r in refs]
+            run_on_ray(_episode_task, jobs, address=opt.ray_address, workers=opt.workers,
+                       on_result=lambda _a, res: (results.append(res), bar.update(1)))
+            DatasetWriter(store, NAME, schema).close()
+        else:
+            with DatasetWriter(store, NAME, schema) as writer:
+                for ref in refs:
+                    results.append(convert_episode(release, ref, writer, opt.cameras))
+                    bar.update(1)
+    _merge_meta(store)
+    seconds = time.perf_counter() - t0
+    done = [r for r in results if not r.skipped]
+    frames = sum(r.frames for r in done)
+    report = {"src": str(release.root), "store": str(store), "dataset": NAME, "ray": opt.ray,
+              "cameras": list(opt.cameras), "seconds": round(seconds, 3), "episodes": sum(1 for r in done if r.frames),
+              "frames": frames, "frames_per_second": round(frames / seconds, 1) if seconds else None,
+              "skipped": [{"key": r.key, "reason": r.skipped} for r in results if r.skipped],
+              "notes": {r.key: r.notes for r in done if r.notes}}
+    if opt.cache and (store / NAME / store_layout.INFO_PATH).exists():
+        build_cache(store / NAME, progress=opt.progress)
+    path = store / ".reports" / f"convert-agibot-{time.strftime('%Y%m%d-%H%M%S')}.json"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_json(path, report)
+    print(f"{report['episodes']} episodes, {frames} frames in {seconds:.1f}s ({report['frames_per_second']} frames/s); "
+          f"{len(report['skipped'])} skipped; report: {path}")
+    for s in report["skipped"]:
+        print(f"  skipped: {s['reason']}")
+    return report

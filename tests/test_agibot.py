@@ -1,0 +1,136 @@
+"""AgiBot World: raw releases generated in the documented layout with h5py and PyAV."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from converters.agibot import vectors
+from converters.agibot.convert import NAME, AgibotOptions, run_agibot
+from converters.agibot.raw_writer import EpisodeSpec, column_value, write_release
+from lola_data.cli import main
+from lola_data.store import DatasetReader, validate_store
+from lola_data.store.seal import read_ledger
+
+GOOD = {327: [EpisodeSpec(1, 30), EpisodeSpec(2, 24, short_action={"action/end": 7})],
+        390: [EpisodeSpec(5, 18)]}
+BAD = {391: [EpisodeSpec(10, 20, long_action=True), EpisodeSpec(11, 20, video_frames=18),
+             EpisodeSpec(12, 15, drop_video="hand_left"), EpisodeSpec(13, 12, dexterous=True),
+             EpisodeSpec(14, 12, tactile=True)]}
+
+
+@pytest.fixture(scope="module")
+def converted(tmp_path_factory):
+    root = tmp_path_factory.mktemp("agibot")
+    raw = write_release(root / "raw", {**GOOD, **BAD})
+    report = run_agibot(raw, root / "store", AgibotOptions(progress=False))
+    return raw, root / "store", report
+
+
+def _expected(key: str, col: int, n: int, commanded: int | None = None) -> np.ndarray:
+    t = np.arange(n, dtype=np.float64)
+    if commanded is None:
+        v = column_value(key, col, t)
+    else:  # commands at `index`, held until the next one
+        index = np.linspace(0, n - 1, commanded).round().astype(int)
+        sent = column_value(key, col, index.astype(np.float64))
+        v = sent[np.maximum(np.searchsorted(index, t, side="right") - 1, 0)]
+    return 1 - v if key in vectors.INVERTED else v
+
+
+def test_values_land_in_their_named_dimensions_and_short_actions_by_index(converted):
+    _, store, _ = converted
+    r = DatasetReader(store / NAME)
+    assert r.features["observation.state"].names == vectors.STATE_NAMES
+    assert r.features["action"].names == vectors.ACTION_NAMES
+    specs = [e for t in sorted(GOOD) for e in GOOD[t]]
+    assert r.num_episodes == len(specs)
+    for i, spec in enumerate(specs):
+        cols = r.frames(i, columns=["observation.state", "action"])
+        for (key, name, col), got in zip(vectors.STATE, cols["observation.state"].T):
+            assert np.allclose(got, _expected(key, col, spec.frames), atol=1e-4), name
+        for (key, name, col), got in zip(vectors.ACTION, cols["action"].T):
+            group = key.rsplit("/", 1)[0]
+            want = _expected(key, col, spec.frames, spec.short_action.get(group))
+            assert np.allclose(got, want, atol=1e-4), (i, name)
+    r.close()
+
+
+def test_gripper_state_and_action_both_grow_toward_open(converted):
+    _, store, _ = converted
+    cols = DatasetReader(store / NAME).frames(0, columns=["observation.state", "action"])
+    s = cols["observation.state"][:, vectors.STATE_NAMES.index("left_gripper_opening_mm")]
+    a = cols["action"][:, vectors.ACTION_NAMES.index("left_gripper_open")]
+    assert s[0] > s[-1] and a[0] > a[-1] and np.corrcoef(s, a)[0, 1] > 0.9  # both fall as it closes
+
+
+def test_subtask_text_per_frame_follows_the_segments(converted):
+    raw, store, _ = converted
+    r = DatasetReader(store / NAME)
+    for i, (task, spec) in enumerate([(t, e) for t in sorted(GOOD) for e in GOOD[t]]):
+        meta = next(m for m in json.loads((raw / "task_info" / f"task_{task}.json").read_text())
+                    if m["episode_id"] == spec.episode_id)
+        want = [meta["task_name"]] * spec.frames
+        for seg in meta["label_info"]["action_config"]:
+            want[seg["start_frame"]:seg["end_frame"]] = [seg["action_text"]] * (seg["end_frame"] - seg["start_frame"])
+        got = [r.tasks[t] for t in r.frames(i, columns=["task_index"])["task_index"]]
+        assert got == want
+    lines = [json.loads(x) for x in (store / NAME / "lola" / "agibot_episodes.jsonl").read_text().splitlines()]
+    assert [x["episode_id"] for x in lines] == [1, 2, 5] and lines[0]["init_scene_text"].startswith("a table")
+
+
+def test_corrupt_and_unsupported_episodes_are_skipped_with_reasons(converted):
+    _, store, report = converted
+    reasons = {s["key"].split("/")[1]: s["reason"] for s in report["skipped"]}
+    assert len(reasons) == 5
+    assert "more than the 20 frames (corrupt)" in reasons["episode-000000010"]
+    assert "has 18 frames, proprio_stats.h5 has 20" in reasons["episode-000000011"]
+    assert "hand_left_color.mp4 is missing" in reasons["episode-000000012"]
+    assert "dexterous-hand" in reasons["episode-000000013"] and "task 391" in reasons["episode-000000013"]
+    assert "visuo-tactile" in reasons["episode-000000014"]
+    assert any("placed by action/end/index" in n for n in report["notes"]["task-000327/episode-000000002"])
+    validate_store(store)
+
+
+def test_resume_after_a_kill_gives_exactly_the_expected_episodes(tmp_path):
+    raw = write_release(tmp_path / "raw", {400: [EpisodeSpec(e, 20) for e in range(10)]})
+    store = tmp_path / "store"
+    cmd = [sys.executable, "-m", "lola_data.cli", "convert", "agibot", str(raw), "--out", str(store), "--no-cache"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    staged = store / ".staging" / NAME / "episodes"
+    deadline = time.time() + 120
+    while time.time() < deadline and len(list(staged.glob("ep-*"))) < 3 and proc.poll() is None:
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert main(["convert", "agibot", str(raw), "--out", str(store), "--no-cache"]) == 0
+    keys = list(read_ledger(store / NAME).values())
+    assert keys == [f"task-000400/episode-{e:09d}" for e in range(10)]
+    validate_store(store)
+
+
+def test_ray_with_two_workers_gives_the_in_process_store(tmp_path, converted):
+    raw, store, _ = converted
+    report = run_agibot(raw, tmp_path / "ray", AgibotOptions(progress=False, ray=True, workers=2, cache=False))
+    assert len(report["skipped"]) == 5
+    a, b = DatasetReader(store / NAME), DatasetReader(tmp_path / "ray" / NAME)
+    assert a.num_episodes == b.num_episodes == 3
+    for i in range(3):
+        x, y = a.frames(i, columns=["action", "task_index"]), b.frames(i, columns=["action", "task_index"])
+        assert np.array_equal(x["action"], y["action"]) and np.array_equal(x["task_index"], y["task_index"])
+
+
+def test_not_a_release_and_unknown_task_are_one_line_errors(tmp_path, capsys, converted):
+    raw, _, _ = converted
+    assert main(["convert", "agibot", str(tmp_path), "--out", str(tmp_path / "s")]) == 1
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "not an AgiBot World raw release" in err
+    assert main(["convert", "agibot", str(raw), "--out", str(tmp_path / "s"), "--tasks", "999"]) == 1
+    assert "task_999.json: no such task (tasks here: 327, 390, 391)" in capsys.readouterr().err
