@@ -10,6 +10,7 @@ while a cache describing the previous snapshot is being installed.
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -50,17 +51,23 @@ class _JpegWriter:
 
 
 class _RawWriter:
+    """An .npy file written with pwrite, not through a memory map: the build's resident memory
+    stays at one episode instead of growing with the file."""
+
     def __init__(self, path: Path, frames: int, size: int):
-        self.array = np.lib.format.open_memmap(path, "w+", np.uint8, (frames, 3, size, size))
+        header = np.lib.format.open_memmap(path, "w+", np.uint8, (frames, 3, size, size))
+        self.offset, self.frame_bytes = header.offset, 3 * size * size
+        del header  # only the header and the file's length were needed
+        self.fd = os.open(path, os.O_WRONLY)
         self.row = 0
 
     def write(self, frames: np.ndarray) -> None:
-        self.array[self.row:self.row + len(frames)] = frames.transpose(0, 3, 1, 2)
+        data = np.ascontiguousarray(frames.transpose(0, 3, 1, 2))
+        os.pwrite(self.fd, data.tobytes(), self.offset + self.row * self.frame_bytes)
         self.row += len(frames)
 
     def close(self) -> None:
-        self.array.flush()
-        del self.array
+        os.close(self.fd)
 
 
 def _camera_frames(reader: DatasetReader, key: str, episode: int, length: int) -> np.ndarray:

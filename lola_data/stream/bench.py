@@ -65,7 +65,7 @@ def _rss_mib() -> dict[str, float]:
 
 def make_store(opt: BenchOptions) -> Path:
     store = opt.out / f"store-{opt.episodes}x{opt.length}"
-    if not (store / "bench_arm" / "lola" / "cache" / "manifest.json").exists():
+    if not (store / "bench_arm" / "meta" / "info.json").exists():
         spec = synthetic.SyntheticSpec()
         schema = DatasetSchema(fps=spec.fps, features=spec.features(), robot_type="synthetic_arm")
         print(f"writing the benchmark store: {opt.episodes} episodes x {opt.length} frames, 3 cameras 224x224 AV1")
@@ -74,12 +74,18 @@ def make_store(opt: BenchOptions) -> Path:
                 if not w.done(episode_key(i)):
                     cols, task = synthetic.episode(spec, 0, i, opt.length)
                     w.add_episode(episode_key(i), cols, task)
-        build_store_cache(store)
+    build_store_cache(store)  # a no-op when the cache is fresh
     (opt.out / "bench.yaml").write_text(BENCH_SPEC)
     return store
 
 
-def _stream_rate(plan: StreamPlan, workers: int, samples: int) -> float:
+def _stream_rate(plan: StreamPlan, workers: int, samples: int, repeats: int = 3) -> tuple[float, list[float]]:
+    """Median samples/s over `repeats` runs (each after a 2-batch warm-up), and every run's figure."""
+    runs = sorted(_one_rate(plan, workers, samples) for _ in range(repeats))
+    return runs[len(runs) // 2], [round(r, 1) for r in runs]
+
+
+def _one_rate(plan: StreamPlan, workers: int, samples: int) -> float:
     steps = samples // plan.global_batch
     loader = LolaDataLoader(plan, 0, 1, workers, start_step=0, steps=steps + 2)
     it = iter(loader)
@@ -108,19 +114,34 @@ def _floor_rate(plan: StreamPlan, samples: int) -> float:
     return steps * plan.global_batch / (time.perf_counter() - t)
 
 
-def _rss_growth(plan: StreamPlan, samples: int) -> dict:
-    """RSS after a 1000-sample warm-up, then every ~5000 samples, in-process (0 workers).
-    Growth is the largest anonymous RSS seen over the first one."""
+def _rss_growth(store: Path, spec: Path, samples: int) -> dict:
+    """In a fresh process (0 workers): RSS after a 1000-sample warm-up and then every ~2000
+    samples, each read after `malloc_trim(0)` so freed batches the allocator kept do not count.
+    Growth = the least-squares trend of anonymous RSS over the run, relative to the first mark."""
+    code = (f"import json, sys; from pathlib import Path; from lola_data.stream.bench import rss_marks; "
+            f"print(json.dumps(rss_marks(Path({str(store)!r}), Path({str(spec)!r}), {samples})))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    marks = json.loads(out.strip().splitlines()[-1])
+    x = np.array([m["samples"] for m in marks], float)
+    y = np.array([m["RssAnon"] for m in marks], float)
+    slope = np.polyfit(x, y, 1)[0] if len(x) > 1 else 0.0
+    return {"samples": samples, "marks": marks, "growth": round(slope * (x[-1] - x[0]) / y[0], 4),
+            "max_over_first": round(y.max() / y[0] - 1, 4)}
+
+
+def rss_marks(store: Path, spec: Path, samples: int) -> list[dict]:
+    import ctypes
+
+    trim = ctypes.CDLL("libc.so.6").malloc_trim
+    plan = StreamPlan(store, spec)
     g = plan.global_batch
-    loader = LolaDataLoader(plan, 0, 1, 0, start_step=0, steps=samples // g)
     marks, done = [], 0
-    for _ in loader:
+    for _ in LolaDataLoader(plan, 0, 1, 0, start_step=0, steps=samples // g):
         done += g
-        if (done >= 1000 and not marks) or done // 5000 > (done - g) // 5000:
+        if (done >= 1000 and not marks) or done // 2000 > (done - g) // 2000:
+            trim(0)
             marks.append({"samples": done, **_rss_mib()})
-    marks.append({"samples": done, **_rss_mib()})
-    start = marks[0]["RssAnon"]
-    return {"samples": samples, "marks": marks, "growth": round(max(m["RssAnon"] for m in marks) / start - 1, 4)}
+    return marks
 
 
 def _lerobot(opt: BenchOptions, store: Path, plan: StreamPlan) -> dict:
@@ -151,12 +172,13 @@ def run_bench(opt: BenchOptions) -> dict:
     fig["decode_floor_sps"] = round(_floor_rate(plan, opt.samples), 1)
     print(f"decode-only floor: {fig['decode_floor_sps']} samples/s")
     for w in opt.workers:
-        fig[f"workers_{w}_sps"] = round(_stream_rate(plan, w, opt.samples), 1)
-        print(f"stream, {w} workers: {fig[f'workers_{w}_sps']} samples/s")
+        median, runs = _stream_rate(plan, w, opt.samples)
+        fig[f"workers_{w}_sps"], fig[f"workers_{w}_runs"] = round(median, 1), runs
+        print(f"stream, {w} workers: {fig[f'workers_{w}_sps']} samples/s (median of {runs})")
     if opt.rss_samples:
-        fig["rss"] = _rss_growth(plan, opt.rss_samples)
-        print(f"RSS over {opt.rss_samples} samples (MiB): {fig['rss']['marks']}; anonymous RSS growth "
-              f"{fig['rss']['growth']:.1%}")
+        fig["rss"] = _rss_growth(store, opt.out / "bench.yaml", opt.rss_samples)
+        print(f"RSS over {opt.rss_samples} samples (MiB): {fig['rss']['marks']}; anonymous RSS trend "
+              f"{fig['rss']['growth']:+.1%} (max over first {fig['rss']['max_over_first']:+.1%})")
     if opt.lerobot_python:
         fig["lerobot"] = _lerobot(opt, store, plan)
         print(f"LeRobot 0.6.1: {fig['lerobot']['sps']:.1f} samples/s")
