@@ -10,7 +10,6 @@ from lola_data.errors import LolaDataError, NotImplementedYet
 
 _LATER = {
     "convert franka": "issue #5 (Franka teleoperation and MCAP converter)",
-    "train": "issue #7 (slim LoLA trainer)",
     "teleop": "issue #5 (Franka teleoperation)",
 }
 
@@ -90,6 +89,49 @@ def _add_convert_agibot(conv) -> None:
     c.add_argument("--workers", type=int, default=2, help="CPUs of the local Ray cluster (default 2)")
     c.add_argument("--no-cache", action="store_true", help="do not build the sampling cache afterwards")
     c.set_defaults(func=_convert_agibot)
+
+
+def _train(args: argparse.Namespace) -> None:
+    from dataclasses import replace
+
+    from lola_data.train.config import load_config
+
+    cfg = load_config(args.config)
+    model = replace(cfg.model, salr=cfg.model.salr and not args.no_salr, history=cfg.model.history and not args.no_history,
+                    freeze_vlm=cfg.model.freeze_vlm or args.freeze_vlm)
+    cfg = replace(cfg, model=model, steps=args.steps or cfg.steps, global_batch=args.global_batch or cfg.global_batch,
+                  strategy=args.strategy or cfg.strategy)
+    if args.params:
+        from lola_data.train.report import parameter_report, render_report
+
+        print(render_report(args.config, parameter_report(cfg.model)))
+        return
+    if not args.store or not args.spec or not args.out:
+        raise LolaDataError("train needs --store, --spec and --out (or --params for the parameter report)")
+    from lola_data.train.trainer import train
+
+    result = train(cfg, args.store, args.spec, args.out, resume=not args.fresh, overfit=args.overfit)
+    if result.losses:
+        print(f"trained {result.steps} steps: loss {result.losses[0]:.4f} -> {result.losses[-1]:.4f}, "
+              f"{result.samples_per_second:.1f} samples/s; curve: {result.out / 'loss.png'}")
+
+
+def _add_train(sub) -> None:
+    s = sub.add_parser("train", help="train LoLA on a mixture (torchrun-ready)")
+    s.add_argument("--config", default="tiny", help="tiny, lola-10b, or a YAML path")
+    s.add_argument("--store")
+    s.add_argument("--spec")
+    s.add_argument("--out", help="run folder (checkpoint, log, loss curve); an existing checkpoint resumes")
+    s.add_argument("--steps", type=int)
+    s.add_argument("--global-batch", type=int)
+    s.add_argument("--strategy", choices=["ddp", "fsdp"])
+    s.add_argument("--no-salr", action="store_true", help="ablation: an MLP head adapter instead of SALR")
+    s.add_argument("--no-history", action="store_true", help="ablation: current frames only")
+    s.add_argument("--freeze-vlm", action="store_true", help="ablation: do not train the VLM")
+    s.add_argument("--overfit", action="store_true", help="train on the first batch only (a sanity check)")
+    s.add_argument("--fresh", action="store_true", help="ignore an existing checkpoint in --out")
+    s.add_argument("--params", action="store_true", help="print the parameter count per component and exit")
+    s.set_defaults(func=_train)
 
 
 def _mix(args: argparse.Namespace) -> None:
@@ -194,7 +236,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_cache(sub)
     _add_bench(sub)
 
-    for name in ("train", "teleop"):
+    _add_train(sub)
+    for name in ("teleop",):
         s = sub.add_parser(name, help=f"(not yet) owned by {_LATER[name]}")
         s.set_defaults(func=_not_yet(name), allow_extra=True)
 

@@ -6,7 +6,8 @@ produced); generate two small RLDS datasets in the real TFDS on-disk format and 
 with `convert oxe`; generate a small AgiBot World raw release (two tasks, one episode with a
 short action array, one corrupt) and convert it with `convert agibot`; validate the store, print its inspect table, build the sampling caches,
 and mix everything with `mixtures/demo.yaml` exactly as training would (report, index and
-preview). Later capabilities (more converters, training) extend this script.
+preview); train the tiny LoLA on that stream and draw its loss curve. Later capabilities
+(the Franka recorder and converter) extend this script.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from __future__ import annotations
 import json
 import shutil
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import cv2
@@ -32,6 +34,8 @@ from lola_data.store.summary import render
 from lola_data.store.validate import validate_store
 from lola_data.store.writer import DatasetWriter, episode_key
 from lola_data.stream.run import MixOptions, run_mix
+from lola_data.train.config import load_config
+from lola_data.train.trainer import train
 
 DEMO_SPEC = Path(__file__).parents[1] / "mixtures" / "demo.yaml"
 # two AgiBot tasks: one episode's end-effector commands cover only 12 of its 45 frames, and one
@@ -67,13 +71,13 @@ def _write(store: Path, name: str, cameras: tuple[str, ...], fps: int, episodes:
     return episodes * length
 
 
-def run(out: Path, length: int = 40, seed: int = 0, samples: int = 2048) -> dict:
+def run(out: Path, length: int = 40, seed: int = 0, samples: int = 2048, train_steps: int = 40) -> dict:
     if out.exists():
         shutil.rmtree(out)  # the demo always shows a full run from nothing
     store = out / "store"
     reports = out / "reports"
     reports.mkdir(parents=True)
-    print(f"[1/7] writing {len(DATASETS)} synthetic datasets ({length} frames per episode) -> {store}")
+    print(f"[1/8] writing {len(DATASETS)} synthetic datasets ({length} frames per episode) -> {store}")
     t0 = time.perf_counter()
     frames = 0
     for name, cameras, fps, episodes in DATASETS:
@@ -81,31 +85,39 @@ def run(out: Path, length: int = 40, seed: int = 0, samples: int = 2048) -> dict
         frames += _write(store, name, cameras, fps, episodes, length, seed)
     write_s = time.perf_counter() - t0
     print(f"      {frames} frames in {write_s:.1f}s ({frames / write_s:.0f} frames/s)")
-    print(f"[2/7] generating two RLDS datasets (TFDS format) in {out / 'sources' / 'oxe'} and converting them")
+    print(f"[2/8] generating two RLDS datasets (TFDS format) in {out / 'sources' / 'oxe'} and converting them")
     src = write_demo_sources(out / "sources" / "oxe")
     oxe = run_oxe(src, store, OxeOptions(cache=False))
-    print(f"[3/7] generating an AgiBot World raw release in {out / 'sources' / 'agibot'} and converting it")
+    print(f"[3/8] generating an AgiBot World raw release in {out / 'sources' / 'agibot'} and converting it")
     raw = write_release(out / "sources" / "agibot", AGIBOT_TASKS)
     agibot = run_agibot(raw, store, AgibotOptions(cache=False))
-    print("[4/7] validating the store")
+    print("[4/8] validating the store")
     summary = validate_store(store)
     print(f"      valid: {json.dumps(summary)}")
-    print("[5/7] inspect")
+    print("[5/8] inspect")
     print(render(store))
     sheet = _camera_sheet(store / "demo_synthetic", reports / "cameras.png", length)
     print(f"camera views read back from the store: {sheet}")
-    print("[6/7] building the sampling caches (224 JPEG current views, 112 raw history frames)")
+    print("[6/8] building the sampling caches (224 JPEG current views, 112 raw history frames)")
     caches = build_store_cache(store)
     for name, m in caches.items():
         print(f"      {name}: {sum(m['bytes'].values()) / 2**20:.1f} MiB in {m['build_seconds']}s")
-    print(f"[7/7] mixing {samples} samples with {DEMO_SPEC.name}, assembled exactly as training would")
+    print(f"[7/8] mixing {samples} samples with {DEMO_SPEC.name}, assembled exactly as training would")
     opt = MixOptions(samples=samples, report=reports / "mix.json", dump_index=reports / "mix-index.parquet",
                      preview=reports / "mix-preview.png")
     mix = run_mix(DEMO_SPEC, store, opt)
     print(f"mix report: {opt.report}\nmix index: {opt.dump_index}\nmix preview: {opt.preview}")
+    print(f"[8/8] training the tiny LoLA (SALR + flow-matching expert) for {train_steps} steps on the same stream")
+    cfg = replace(load_config("tiny"), steps=train_steps, log_every=10, ckpt_every=train_steps)
+    run = train(cfg, store, DEMO_SPEC, out / "train")
+    head, tail = sum(run.losses[:5]) / 5, sum(run.losses[-5:]) / 5
+    print(f"      loss {head:.3f} (first 5 steps) -> {tail:.3f} (last 5), {run.samples_per_second:.1f} samples/s; "
+          f"curve: {out / 'train' / 'loss.png'}")
     report = {"store": str(store), "write_seconds": round(write_s, 3), "frames": frames, "validate": summary,
               "oxe": {k: oxe[k] for k in ("datasets", "episodes", "frames", "episodes_per_second")},
               "agibot": {"episodes": agibot["episodes"], "skipped": agibot["skipped"]},
+              "train": {"steps": run.steps, "loss_first5": head, "loss_last5": tail,
+                        "samples_per_second": run.samples_per_second},
               "mix": {"samples": mix["samples"], "samples_per_second": mix["samples_per_second"],
                       "max_running_deviation": mix["max_running_deviation"]}}
     (reports / "demo.json").write_text(json.dumps(report, indent=2))

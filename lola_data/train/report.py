@@ -1,0 +1,20 @@
+"""Parameter counts per component, built on the meta device (no memory, no weights)."""
+
+from __future__ import annotations
+
+import torch
+
+from lola_data.train.config import ModelConfig
+from lola_data.train.model import LoLA
+
+
+def parameter_report(cfg: ModelConfig, views: int = 3, history: int = 25) -> dict[str, int]:
+    with torch.device("meta"):
+        return LoLA(cfg, views=views, history=history).parameter_report()
+
+
+def render_report(name: str, report: dict[str, int]) -> str:
+    lines = [f"{name}: parameters per component"]
+    for k, v in report.items():
+        lines.append(f"  {k:<18} {v:>15,}  ({v / 1e9:.3f} B)")
+    return "\n".join(lines)

@@ -1,0 +1,238 @@
+"""The training loop, top to bottom (nanoGPT style). `lola-data train` and torchrun both land here.
+
+    torchrun --nproc_per_node 8 -m lola_data.cli train --config lola-10b --store STORE \
+        --spec mixtures/pretrain.yaml --out runs/lola
+
+Data comes only from `make_dataloader` (rank slice of each global batch). The global batch is
+split into micro-batches per rank for gradient accumulation. Loss normalization uses the
+global count of real action entries, so any ranks x micro-batch layout gives the gradient of
+the same global mean. Flow time and noise are drawn per sample from (seed, global index), so
+resumed and re-sharded runs draw the same numbers. Checkpoints hold model, optimizer,
+schedule, step and the stream's state.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import torch
+import torch.distributed as dist
+from torch import nn
+
+from lola_data.errors import LolaDataError
+from lola_data.stream import make_dataloader
+from lola_data.train.config import TrainConfig, to_dict
+from lola_data.train.model import LoLA, draw_noise
+
+@dataclass
+class RunResult:
+    out: Path
+    steps: int
+    losses: list[float] = field(default_factory=list)
+    samples_per_second: float = 0.0
+    dataset_counts: dict = field(default_factory=dict)
+
+
+def _setup_distributed() -> tuple[int, int, torch.device]:
+    world = int(os.environ.get("WORLD_SIZE", 1))
+    if world > 1 and not dist.is_initialized():
+        dist.init_process_group("nccl" if torch.cuda.is_available() else "gloo")
+    rank = dist.get_rank() if dist.is_initialized() else 0
+    if torch.cuda.is_available():
+        local = int(os.environ.get("LOCAL_RANK", 0))
+        torch.cuda.set_device(local)
+        return rank, world, torch.device("cuda", local)
+    return rank, world, torch.device("cpu")
+
+
+def _all_sum(x: torch.Tensor) -> torch.Tensor:
+    if dist.is_initialized():
+        dist.all_reduce(x)
+    return x
+
+
+def _wrap(model: nn.Module, cfg: TrainConfig, device: torch.device, world: int) -> nn.Module:
+    if world == 1:
+        return model
+    if cfg.strategy == "ddp":
+        from torch.nn.parallel import DistributedDataParallel as DDP
+
+        # the last VLM layer's attention output and MLP feed nothing (only every layer's K, V are used)
+        return DDP(model, device_ids=[device.index] if device.type == "cuda" else None, find_unused_parameters=True)
+    if cfg.strategy == "fsdp":
+        # FSDP2: every transformer block is its own shard unit, then the root. With several nodes
+        # the mesh is (replicate across nodes, shard within a node): the paper's hybrid sharding.
+        from torch.distributed.device_mesh import init_device_mesh
+        from torch.distributed.fsdp import fully_shard
+
+        from lola_data.train.layers import Block
+
+        local = int(os.environ.get("LOCAL_WORLD_SIZE", world))
+        nodes = max(1, world // local)
+        mesh = init_device_mesh(device.type, (nodes, local) if nodes > 1 else (world,),
+                                mesh_dim_names=("replicate", "shard") if nodes > 1 else ("shard",))
+        for m in model.modules():
+            if isinstance(m, Block):
+                fully_shard(m, mesh=mesh)
+        return fully_shard(model, mesh=mesh)
+    raise LolaDataError(f"unknown strategy {cfg.strategy!r} (ddp or fsdp)")
+
+
+def _lr(cfg: TrainConfig, step: int) -> float:
+    """Linear warmup, then cosine decay to min_lr_ratio x lr at the last step."""
+    if step < cfg.warmup:
+        return cfg.lr * (step + 1) / cfg.warmup
+    progress = min(1.0, (step - cfg.warmup) / max(1, cfg.steps - cfg.warmup))
+    return cfg.lr * (cfg.min_lr_ratio + (1 - cfg.min_lr_ratio) * 0.5 * (1 + math.cos(math.pi * progress)))
+
+
+def _to(batch: dict, device: torch.device) -> dict:
+    return {k: (v.to(device, non_blocking=True) if isinstance(v, torch.Tensor) else v) for k, v in batch.items()}
+
+
+def _micro(batch: dict, size: int) -> list[dict]:
+    n = len(batch["instruction"])
+    return [{k: v[i:i + size] for k, v in batch.items()} for i in range(0, n, size)]
+
+
+def _full(strict: bool = True):
+    """Full (unsharded, CPU) state dicts, whatever the wrapper: plain, DDP or FSDP2."""
+    from torch.distributed.checkpoint.state_dict import StateDictOptions
+
+    return StateDictOptions(full_state_dict=True, cpu_offload=True, strict=strict)
+
+
+def save_checkpoint(path: Path, model: nn.Module, opt, step: int, loader_state: dict, losses: list[float],
+                    rank: int) -> None:
+    """Called on every rank (gathering FSDP shards is collective); rank 0 writes, atomically."""
+    from torch.distributed.checkpoint.state_dict import get_model_state_dict, get_optimizer_state_dict
+
+    state = {"model": get_model_state_dict(model, options=_full()),
+             "optimizer": get_optimizer_state_dict(model, opt, options=_full()),
+             "step": step, "data": loader_state, "losses": losses}
+    if rank == 0:
+        tmp = path.with_suffix(".tmp")
+        torch.save(state, tmp)
+        os.replace(tmp, path)  # a crash leaves the previous checkpoint intact
+
+
+def load_checkpoint(path: Path, model: nn.Module, opt) -> dict:
+    from torch.distributed.checkpoint.state_dict import set_model_state_dict, set_optimizer_state_dict
+
+    ckpt = torch.load(path, map_location="cpu", weights_only=False)
+    set_model_state_dict(model, ckpt["model"], options=_full())
+    # parameters that never got a gradient (the last VLM layer's outputs feed nothing) have no
+    # optimizer state in the checkpoint, exactly as in the run that wrote it
+    set_optimizer_state_dict(model, opt, ckpt["optimizer"], options=_full(strict=False))
+    return ckpt
+
+
+def train(cfg: TrainConfig, store: str | Path, spec: str | Path, out: str | Path, *, resume: bool = True,
+          overfit: bool = False, log=print) -> RunResult:
+    rank, world, device = _setup_distributed()
+    out = Path(out)
+    if rank == 0:
+        out.mkdir(parents=True, exist_ok=True)
+    torch.manual_seed(cfg.seed)  # identical initial weights on every rank
+    loader = make_dataloader(store, spec, cfg.global_batch, rank=rank, world_size=world,
+                             num_workers=cfg.num_workers, seed=cfg.seed)
+    sample = loader.plan.spec.sample
+    if (sample.action_horizon, sample.action_width, sample.state_width) != \
+            (cfg.model.action.horizon, cfg.model.action.dim, cfg.model.state_dim):
+        raise LolaDataError(f"{spec}: the sample's action horizon/width and state width "
+                            f"({sample.action_horizon}, {sample.action_width}, {sample.state_width}) differ from the "
+                            f"model's ({cfg.model.action.horizon}, {cfg.model.action.dim}, {cfg.model.state_dim})")
+    model = LoLA(cfg.model, views=len(sample.views), history=sample.history_frames,
+                 activation_checkpointing=cfg.activation_checkpointing).to(device)
+    model = _wrap(model, cfg, device, world)
+    params = [p for p in model.parameters() if p.requires_grad]
+    decay = [p for p in params if p.ndim >= 2]
+    no_decay = [p for p in params if p.ndim < 2]
+    opt = torch.optim.AdamW([{"params": decay, "weight_decay": cfg.weight_decay},
+                             {"params": no_decay, "weight_decay": 0.0}], lr=cfg.lr, betas=cfg.betas)
+    ckpt_path = out / "checkpoint.pt"
+    step, losses = 0, []
+    if resume and ckpt_path.exists():
+        ckpt = load_checkpoint(ckpt_path, model, opt)
+        step, losses = ckpt["step"], ckpt["losses"]
+        loader.load_state_dict(ckpt["data"])
+        log(f"resumed from {ckpt_path} at step {step}")
+    per_rank = cfg.global_batch // world
+    micro = cfg.micro_batch or per_rank
+    autocast = torch.autocast("cuda", dtype=torch.bfloat16) if cfg.bf16 and device.type == "cuda" else None
+    counts: Counter = Counter()
+    fixed = None
+    t0, seen = time.perf_counter(), 0
+    for batch in loader:
+        if step >= cfg.steps:
+            break
+        if overfit:  # the same first batch every step (the overfitting check)
+            fixed = fixed or batch
+            batch = fixed
+        counts.update(batch["dataset"])
+        batch = _to(batch, device)
+        for g in opt.param_groups:
+            g["lr"] = _lr(cfg, step)
+        n_real = _all_sum(batch["action_mask"].sum().float().clone())  # global count: exact global mean
+        total = torch.zeros((), device=device)
+        chunks = _micro(batch, micro)
+        for i, mb in enumerate(chunks):
+            noise, t = draw_noise(mb["global_index"].cpu(), cfg.seed, step, cfg.model.action.horizon,
+                                  cfg.model.action.dim)
+            sync = getattr(model, "no_sync", None) if i < len(chunks) - 1 else None
+            with (sync() if sync else _null()), (autocast or _null()):
+                err, _ = model(mb, noise.to(device), t.to(device))
+                loss = err * world / n_real.clamp(min=1)
+            loss.backward()
+            total += err.detach()
+        if cfg.grad_clip:
+            torch.nn.utils.clip_grad_norm_(params, cfg.grad_clip)
+        opt.step()
+        opt.zero_grad(set_to_none=True)
+        step += 1
+        seen += cfg.global_batch
+        losses.append(float(_all_sum(total) / n_real.clamp(min=1)))
+        if rank == 0 and (step % cfg.log_every == 0 or step == cfg.steps):
+            sps = seen / (time.perf_counter() - t0)
+            log(f"step {step:6d}  loss {losses[-1]:.4f}  lr {_lr(cfg, step - 1):.2e}  {sps:7.1f} samples/s  "
+                f"datasets {dict(counts.most_common(4))}")
+        if step % cfg.ckpt_every == 0 or step == cfg.steps:
+            save_checkpoint(ckpt_path, model, opt, step, loader.state_dict(), losses, rank)
+    result = RunResult(out, step, losses, seen / max(time.perf_counter() - t0, 1e-9), dict(counts))
+    if rank == 0:
+        (out / "train_log.json").write_text(json.dumps({"config": to_dict(cfg), "losses": losses, "steps": step,
+                                                        "samples_per_second": result.samples_per_second,
+                                                        "dataset_counts": result.dataset_counts}, indent=1))
+        plot_losses(losses, out / "loss.png", cfg)
+    return result
+
+
+class _null:
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *a):
+        return False
+
+
+def plot_losses(losses: list[float], path: Path, cfg: TrainConfig) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 3.2))
+    ax.plot(range(1, len(losses) + 1), losses)
+    ax.set_yscale("log")
+    ax.set_xlabel("step")
+    ax.set_ylabel("flow-matching loss")
+    ax.set_title(f"LoLA {cfg.model.vlm.kind}: {len(losses)} steps, global batch {cfg.global_batch}", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)

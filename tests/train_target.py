@@ -1,0 +1,15 @@
+"""Run by tests/test_train_dist.py, alone or under torchrun: train the tiny config and leave the
+checkpoint in OUT. Usage: train_target.py STORE SPEC OUT STEPS STRATEGY"""
+
+import sys
+from dataclasses import replace
+
+sys.path.insert(0, __file__.rsplit("/", 1)[0])
+from train_helpers import tiny  # noqa: E402
+
+from lola_data.train.trainer import train  # noqa: E402
+
+store, spec, out, steps, strategy = sys.argv[1:6]
+cfg = replace(tiny(steps=int(steps)), strategy=strategy, ckpt_every=2)
+result = train(cfg, store, spec, out, log=lambda *a: print(*a, flush=True))
+print("LOSSES", " ".join(f"{x:.10f}" for x in result.losses), flush=True)
