@@ -40,7 +40,7 @@ def test_missing_store_and_stub_commands():
     assert missing.returncode == 1 and "/nonexistent/store: no such store folder" in missing.stderr
     no_store = _cli("mix", "--spec", "mixtures/pretrain.yaml", "--store", "x")
     assert no_store.returncode == 1 and no_store.stderr == "lola-data: error: x: no such store folder\n"
-    stub = _cli("train")
-    assert stub.returncode == 2 and "issue #7" in stub.stderr
-    conv = _cli("convert", "oxe", "src", "--out", "store")
+    stub = _cli("teleop")
+    assert stub.returncode == 2 and "issue #5" in stub.stderr
+    conv = _cli("convert", "franka", "src", "--out", "store")
     assert conv.returncode == 2 and "not implemented yet" in conv.stderr

@@ -23,8 +23,8 @@ def test_pretrain_spec_has_the_papers_27_datasets_and_numbers():
 def test_magic_soup_plus_is_size_scaled_and_demo_loads():
     s = load_spec(MIXTURES / "oxe_magic_soup_plus.yaml")
     assert s.weighting == "size_scaled" and len(s.datasets) == 27
-    assert {d.name for d in load_spec(MIXTURES / "demo.yaml").datasets} == {"demo_synthetic", "demo_two_cam",
-                                                                           "demo_one_cam"}
+    assert {d.name for d in load_spec(MIXTURES / "demo.yaml").datasets} == {
+        "demo_synthetic", "demo_two_cam", "demo_one_cam", "bridge_dataset", "fractal20220817_data", "agibot_world"}
 
 
 GOOD = """name: t
