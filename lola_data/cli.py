@@ -49,19 +49,26 @@ def _convert_oxe(args: argparse.Namespace) -> None:
     run_oxe(args.src, args.out, opt)
 
 
-def _add_convert_oxe(conv) -> None:
-    c = conv.add_parser("oxe", help="Open X-Embodiment RLDS (TFDS folders) -> store, no TensorFlow")
-    c.add_argument("src", help="a TFDS data_dir (<name>/<version>/...) or one dataset's version folder")
+def _converter(conv, name: str, help: str, src_help: str, jobs: str):
+    """A `convert <name>` parser with the arguments every converter shares."""
+    c = conv.add_parser(name, help=help)
+    c.add_argument("src", help=src_help)
     c.add_argument("--out", required=True, help="the store")
+    c.add_argument("--ray", nargs="?", const="", metavar="ADDRESS",
+                   help=f"run {jobs} jobs on Ray (a local cluster when no address is given)")
+    c.add_argument("--workers", type=int, default=2, help="CPUs of the local Ray cluster (default 2)")
+    c.add_argument("--no-cache", action="store_true", help="do not build the sampling cache afterwards")
+    return c
+
+
+def _add_convert_oxe(conv) -> None:
+    c = _converter(conv, "oxe", "Open X-Embodiment RLDS (TFDS folders) -> store, no TensorFlow",
+                   "a TFDS data_dir (<name>/<version>/...) or one dataset's version folder", "shard")
     c.add_argument("--datasets", help="comma-separated names or aliases (default: every registry dataset in SRC)")
     c.add_argument("--split", default="train")
     c.add_argument("--max-episodes", type=int, help="at most this many episodes per dataset (the first ones)")
-    c.add_argument("--ray", nargs="?", const="", metavar="ADDRESS",
-                   help="run shard jobs on Ray (a local cluster when no address is given)")
-    c.add_argument("--workers", type=int, default=2, help="CPUs of the local Ray cluster (default 2)")
     c.add_argument("--skip-bad", action="store_true", help="skip corrupt shards/episodes, list them in the report")
     c.add_argument("--registry", help="YAML overriding or adding registry entries (see converters/oxe/registry.yaml)")
-    c.add_argument("--no-cache", action="store_true", help="do not build the sampling cache afterwards")
     c.set_defaults(func=_convert_oxe)
 
 
@@ -80,14 +87,10 @@ def _convert_agibot(args: argparse.Namespace) -> None:
 
 
 def _add_convert_agibot(conv) -> None:
-    c = conv.add_parser("agibot", help="AgiBot World raw release (task JSON + h5 + mp4) -> store")
-    c.add_argument("src", help="the release root (task_info/, observations/, proprio_stats/, parameters/)")
-    c.add_argument("--out", required=True, help="the store")
+    c = _converter(conv, "agibot", "AgiBot World raw release (task JSON + h5 + mp4) -> store",
+                   "the release root (task_info/, observations/, proprio_stats/, parameters/)", "episode")
     c.add_argument("--tasks", help="comma-separated task ids (default: all)")
     c.add_argument("--cameras", help="comma-separated cameras (default: head,hand_left,hand_right; fisheye opt-in)")
-    c.add_argument("--ray", nargs="?", const="", metavar="ADDRESS", help="run episode jobs on Ray")
-    c.add_argument("--workers", type=int, default=2, help="CPUs of the local Ray cluster (default 2)")
-    c.add_argument("--no-cache", action="store_true", help="do not build the sampling cache afterwards")
     c.set_defaults(func=_convert_agibot)
 
 
