@@ -9,7 +9,6 @@ per-episode task name, scene text and sub-task segments go to the dataset's
 
 from __future__ import annotations
 
-import json
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,7 +23,8 @@ from lola_data.cache import build_cache
 from lola_data.errors import LolaDataError
 from lola_data.store import DatasetSchema, DatasetWriter, FeatureSet
 from lola_data.store import layout as store_layout
-from lola_data.store.atomic import FileLock, atomic_write, atomic_write_json
+from lola_data.store import sidecar
+from lola_data.store.atomic import atomic_write_json
 
 NAME = "agibot_world"
 META_FILE = "lola/agibot_episodes.jsonl"
@@ -72,16 +72,6 @@ def schema_for(release: RawRelease, first: EpisodeRef, cameras: tuple[str, ...])
     return DatasetSchema(fps=FPS, features=FeatureSet.from_dict(spec), robot_type="AgiBot_A2D", source=source)
 
 
-def _meta_path(store: Path, key: str) -> Path:
-    return store_layout.staging_dir(store, NAME) / "meta" / (key.replace("/", "__") + ".json")
-
-
-def _stage_meta(store: Path, key: str, meta: dict) -> None:
-    path = _meta_path(store, key)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write_json(path, {"key": key, **meta})
-
-
 def convert_episode(release: RawRelease, ref: EpisodeRef, writer: DatasetWriter, cameras: tuple[str, ...],
                     on_episode=None) -> EpisodeResult:
     res = EpisodeResult(ref.key)
@@ -92,39 +82,17 @@ def convert_episode(release: RawRelease, ref: EpisodeRef, writer: DatasetWriter,
     except EpisodeSkip as exc:
         res.skipped = str(exc)
         return res
-    _stage_meta(writer.store, ref.key, loaded.meta)  # before the episode: a staged episode has its meta
+    sidecar.stage_meta(writer.store, NAME, ref.key, loaded.meta)  # before the episode itself
     try:
         writer.add_episode(ref.key, loaded.columns, loaded.tasks)
     except LolaDataError as exc:  # e.g. a camera whose size differs from the dataset's
-        _meta_path(writer.store, ref.key).unlink(missing_ok=True)
+        sidecar.discard_meta(writer.store, NAME, ref.key)
         res.skipped = f"task {ref.task_id} episode {ref.episode_id}: {exc}"
         return res
     res.frames, res.notes = len(loaded.tasks), loaded.notes
     if on_episode:
         on_episode(res.frames)
     return res
-
-
-def _merge_meta(store: Path) -> None:
-    """Fold staged per-episode metadata into lola/agibot_episodes.jsonl, under the seal lock."""
-    stage = store_layout.staging_dir(store, NAME)
-    staged = sorted((stage / "meta").glob("*.json")) if (stage / "meta").is_dir() else []
-    root = store / NAME
-    if not staged or not (root / store_layout.INFO_PATH).exists():
-        return
-    with FileLock(stage / ".lock"):
-        path = root / META_FILE
-        rows = {}
-        if path.exists():
-            rows = {json.loads(line)["key"]: line for line in path.read_text().splitlines() if line}
-        for p in staged:
-            row = json.loads(p.read_text())
-            rows[row["key"]] = json.dumps(row)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.unlink(missing_ok=True)  # hard-linked into earlier snapshots: never write through it
-        atomic_write(path, ("\n".join(rows[k] for k in sorted(rows)) + "\n").encode())
-        for p in staged:
-            p.unlink()
 
 
 def _episode_task(root: str, task_id: int, episode_id: int, store: str, cameras: tuple[str, ...]) -> EpisodeResult:
@@ -167,7 +135,7 @@ def run_agibot(src: str | Path, store: str | Path, opt: AgibotOptions) -> dict:
                 for ref in refs:
                     results.append(convert_episode(release, ref, writer, opt.cameras))
                     bar.update(1)
-    _merge_meta(store)
+    sidecar.merge_meta(store, NAME, META_FILE.split("/", 1)[1])
     seconds = time.perf_counter() - t0
     done = [r for r in results if not r.skipped]
     frames = sum(r.frames for r in done)
