@@ -6,18 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from lola_data.errors import LolaDataError, NotImplementedYet
-
-_LATER = {
-    "convert franka": "issue #5 (Franka teleoperation and MCAP converter)",
-    "teleop": "issue #5 (Franka teleoperation)",
-}
-
-
-def _not_yet(name: str):
-    def run(_args: argparse.Namespace) -> None:
-        raise NotImplementedYet(f"'{name}' is not implemented yet; it is owned by {_LATER[name]}")
-    return run
+from lola_data.errors import LolaDataError
 
 
 def _inspect(args: argparse.Namespace) -> None:
@@ -92,6 +81,57 @@ def _add_convert_agibot(conv) -> None:
     c.add_argument("--tasks", help="comma-separated task ids (default: all)")
     c.add_argument("--cameras", help="comma-separated cameras (default: head,hand_left,hand_right; fisheye opt-in)")
     c.set_defaults(func=_convert_agibot)
+
+
+def _convert_franka(args: argparse.Namespace) -> None:
+    from converters.franka.convert import FrankaOptions, run_franka
+
+    run_franka(args.src, args.out, FrankaOptions(topics=_path(args.topics), fps=args.fps, instruction=args.instruction,
+                                                 cache=not args.no_cache))
+
+
+def _add_convert_franka(conv) -> None:
+    c = conv.add_parser("franka", help="Franka teleop logs (.mcap files, folders of them, rosbag2 folders) -> store")
+    c.add_argument("src", help="an .mcap file, a folder of them, or a rosbag2 folder")
+    c.add_argument("--out", required=True, help="the store")
+    c.add_argument("--topics", help="topic map YAML (roles -> topics, tolerances; see docs/teleop.md)")
+    c.add_argument("--fps", type=int, default=20)
+    c.add_argument("--instruction", help="instruction for logs without our episode metadata")
+    c.add_argument("--no-cache", action="store_true", help="do not build the sampling cache afterwards")
+    c.set_defaults(func=_convert_franka)
+
+
+def _teleop_record(args: argparse.Namespace) -> None:
+    from teleop.inputs import open_input
+    from teleop.mapping import TeleopConfig
+    from teleop.recorder import record
+
+    if args.backend != "sim":
+        raise LolaDataError(f"backend {args.backend!r}: only 'sim' ships; a real robot implements teleop.robot.Robot "
+                            "(docs/teleop.md)")
+    from teleop.sim import SimFranka
+
+    source = open_input(args.input, args.profile)
+    cfg = TeleopConfig(profile=source.profile, deadman=args.deadman)
+    r = record(SimFranka(), source, args.out, args.instruction, seconds=args.seconds,
+               subtasks=args.subtasks.split(";") if args.subtasks else None, cfg=cfg)
+    print(f"recorded {r['control_steps']} control steps and {r['camera_frames']} frames per camera "
+          f"({r['seconds']} s, {len(r['subtask_marks'])} sub-task marks) -> {r['out']}")
+
+
+def _add_teleop(sub) -> None:
+    t = sub.add_parser("teleop", help="Xbox teleoperation and the 20 Hz MCAP recorder").add_subparsers(
+        dest="teleop_command", required=True)
+    s = t.add_parser("record", help="record one episode to MCAP")
+    s.add_argument("--backend", default="sim", help="robot backend (sim)")
+    s.add_argument("--input", required=True, help="scripted:PATH, replay:FILE.mcap or gamepad[:INDEX]")
+    s.add_argument("--out", required=True, help="episode .mcap")
+    s.add_argument("--instruction", required=True)
+    s.add_argument("--subtasks", help="sub-task names separated by ';' (X marks the boundaries)")
+    s.add_argument("--seconds", type=float, default=30.0, help="at most this long (B ends earlier)")
+    s.add_argument("--profile", default="sdl", choices=["sdl", "xpad"], help="joy layout of replayed input")
+    s.add_argument("--deadman", help="hold this button to move (e.g. back)")
+    s.set_defaults(func=_teleop_record)
 
 
 def _train(args: argparse.Namespace) -> None:
@@ -229,20 +269,14 @@ def build_parser() -> argparse.ArgumentParser:
         dest="source", required=True)
     _add_convert_oxe(conv)
     _add_convert_agibot(conv)
-    for src in ("franka",):
-        c = conv.add_parser(src, help=f"(not yet) owned by {_LATER['convert ' + src]}")
-        c.add_argument("src")
-        c.add_argument("--out", required=True)
-        c.set_defaults(func=_not_yet(f"convert {src}"), allow_extra=True)
+    _add_convert_franka(conv)
 
     _add_mix(sub)
     _add_cache(sub)
     _add_bench(sub)
 
     _add_train(sub)
-    for name in ("teleop",):
-        s = sub.add_parser(name, help=f"(not yet) owned by {_LATER[name]}")
-        s.set_defaults(func=_not_yet(name), allow_extra=True)
+    _add_teleop(sub)
 
     s = sub.add_parser("inspect", help="a table of the datasets in a store")
     s.add_argument("store")
@@ -259,10 +293,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args, extra = parser.parse_known_args(argv)
-    if extra and not getattr(args, "allow_extra", False):
-        parser.error(f"unrecognized arguments: {' '.join(extra)}")
+    args = build_parser().parse_args(argv)
     try:
         args.func(args)
     except LolaDataError as exc:

@@ -4,10 +4,10 @@ So far: generate three small robot datasets (different camera sets and frame rat
 them through the store writer (with small file caps so several data and video files are
 produced); generate two small RLDS datasets in the real TFDS on-disk format and convert them
 with `convert oxe`; generate a small AgiBot World raw release (two tasks, one episode with a
-short action array, one corrupt) and convert it with `convert agibot`; validate the store, print its inspect table, build the sampling caches,
+short action array, one corrupt) and convert it with `convert agibot`; record two scripted Xbox-teleop episodes on
+the simulated FR3 to MCAP and convert them with `convert franka`; validate the store, print its inspect table, build the sampling caches,
 and mix everything with `mixtures/demo.yaml` exactly as training would (report, index and
-preview); train the tiny LoLA on that stream and draw its loss curve. Later capabilities
-(the Franka recorder and converter) extend this script.
+preview); train the tiny LoLA on that stream and draw its loss curve.
 """
 
 from __future__ import annotations
@@ -24,6 +24,7 @@ from tqdm import tqdm
 
 from converters.agibot.convert import AgibotOptions, run_agibot
 from converters.agibot.raw_writer import EpisodeSpec, write_release
+from converters.franka.convert import FrankaOptions, run_franka
 from converters.oxe.convert import OxeOptions, run_oxe
 from converters.oxe.demo_sources import write_demo_sources
 from lola_data import synthetic
@@ -36,8 +37,19 @@ from lola_data.store.writer import DatasetWriter, episode_key
 from lola_data.stream.run import MixOptions, run_mix
 from lola_data.train.config import load_config
 from lola_data.train.trainer import train
+from teleop.inputs import ScriptedInput
+from teleop.recorder import record
+from teleop.sim import SimFranka
 
 DEMO_SPEC = Path(__file__).parents[1] / "mixtures" / "demo.yaml"
+# two scripted teleop episodes on the simulated FR3 (the Xbox mapping: stick, triggers, A, X)
+TELEOP = [("pick up the red block", ["reach the block", "lift it"],
+           [{"seconds": 1.2, "left_y": 0.7, "left_x": -0.5}, {"seconds": 0.8, "left_trigger": 1.0},
+            {"seconds": 0.15, "buttons": ["a"]}, {"seconds": 0.5}, {"seconds": 0.1, "buttons": ["x"]},
+            {"seconds": 1.0, "right_trigger": 1.0}]),
+          ("push the green block left", ["approach", "push"],
+           [{"seconds": 1.0, "left_y": 0.5, "left_x": 0.6}, {"seconds": 0.6, "left_trigger": 1.0, "buttons": ["lb"]},
+            {"seconds": 0.1, "buttons": ["x"]}, {"seconds": 1.4, "left_x": 0.8}, {"seconds": 0.1, "buttons": ["b"]}])]
 # two AgiBot tasks: one episode's end-effector commands cover only 12 of its 45 frames, and one
 # episode's action array is longer than its frames (corrupt: skipped and reported)
 AGIBOT_TASKS = {327: [EpisodeSpec(1, 45), EpisodeSpec(2, 45, short_action={"action/end": 12})],
@@ -77,7 +89,7 @@ def run(out: Path, length: int = 40, seed: int = 0, samples: int = 2048, train_s
     store = out / "store"
     reports = out / "reports"
     reports.mkdir(parents=True)
-    print(f"[1/8] writing {len(DATASETS)} synthetic datasets ({length} frames per episode) -> {store}")
+    print(f"[1/9] writing {len(DATASETS)} synthetic datasets ({length} frames per episode) -> {store}")
     t0 = time.perf_counter()
     frames = 0
     for name, cameras, fps, episodes in DATASETS:
@@ -85,29 +97,37 @@ def run(out: Path, length: int = 40, seed: int = 0, samples: int = 2048, train_s
         frames += _write(store, name, cameras, fps, episodes, length, seed)
     write_s = time.perf_counter() - t0
     print(f"      {frames} frames in {write_s:.1f}s ({frames / write_s:.0f} frames/s)")
-    print(f"[2/8] generating two RLDS datasets (TFDS format) in {out / 'sources' / 'oxe'} and converting them")
+    print(f"[2/9] generating two RLDS datasets (TFDS format) in {out / 'sources' / 'oxe'} and converting them")
     src = write_demo_sources(out / "sources" / "oxe")
     oxe = run_oxe(src, store, OxeOptions(cache=False))
-    print(f"[3/8] generating an AgiBot World raw release in {out / 'sources' / 'agibot'} and converting it")
+    print(f"[3/9] generating an AgiBot World raw release in {out / 'sources' / 'agibot'} and converting it")
     raw = write_release(out / "sources" / "agibot", AGIBOT_TASKS)
     agibot = run_agibot(raw, store, AgibotOptions(cache=False))
-    print("[4/8] validating the store")
+    print(f"[4/9] recording {len(TELEOP)} scripted teleop episodes on the simulated FR3 and converting them")
+    logs = out / "sources" / "franka"
+    logs.mkdir(parents=True)
+    for i, (instruction, subtasks, steps) in enumerate(TELEOP):
+        r = record(SimFranka(height=120, width=160), ScriptedInput(steps=steps), logs / f"episode_{i}.mcap",
+                   instruction, seconds=20, subtasks=subtasks)
+        print(f"      {r['out']}: {r['control_steps']} control steps, {r['camera_frames']} frames x 4 cameras")
+    franka = run_franka(logs, store, FrankaOptions(cache=False))
+    print("[5/9] validating the store")
     summary = validate_store(store)
     print(f"      valid: {json.dumps(summary)}")
-    print("[5/8] inspect")
+    print("[6/9] inspect")
     print(render(store))
     sheet = _camera_sheet(store / "demo_synthetic", reports / "cameras.png", length)
     print(f"camera views read back from the store: {sheet}")
-    print("[6/8] building the sampling caches (224 JPEG current views, 112 raw history frames)")
+    print("[7/9] building the sampling caches (224 JPEG current views, 112 raw history frames)")
     caches = build_store_cache(store)
     for name, m in caches.items():
         print(f"      {name}: {sum(m['bytes'].values()) / 2**20:.1f} MiB in {m['build_seconds']}s")
-    print(f"[7/8] mixing {samples} samples with {DEMO_SPEC.name}, assembled exactly as training would")
+    print(f"[8/9] mixing {samples} samples with {DEMO_SPEC.name}, assembled exactly as training would")
     opt = MixOptions(samples=samples, report=reports / "mix.json", dump_index=reports / "mix-index.parquet",
                      preview=reports / "mix-preview.png")
     mix = run_mix(DEMO_SPEC, store, opt)
     print(f"mix report: {opt.report}\nmix index: {opt.dump_index}\nmix preview: {opt.preview}")
-    print(f"[8/8] training the tiny LoLA (SALR + flow-matching expert) for {train_steps} steps on the same stream")
+    print(f"[9/9] training the tiny LoLA (SALR + flow-matching expert) for {train_steps} steps on the same stream")
     cfg = replace(load_config("tiny"), steps=train_steps, log_every=10, ckpt_every=train_steps)
     run = train(cfg, store, DEMO_SPEC, out / "train")
     head, tail = sum(run.losses[:5]) / 5, sum(run.losses[-5:]) / 5
@@ -116,6 +136,7 @@ def run(out: Path, length: int = 40, seed: int = 0, samples: int = 2048, train_s
     report = {"store": str(store), "write_seconds": round(write_s, 3), "frames": frames, "validate": summary,
               "oxe": {k: oxe[k] for k in ("datasets", "episodes", "frames", "episodes_per_second")},
               "agibot": {"episodes": agibot["episodes"], "skipped": agibot["skipped"]},
+              "franka": {"logs": len(franka["logs"]), "frames": sum(x["frames"] for x in franka["logs"])},
               "train": {"steps": run.steps, "loss_first5": head, "loss_last5": tail,
                         "samples_per_second": run.samples_per_second},
               "mix": {"samples": mix["samples"], "samples_per_second": mix["samples_per_second"],

@@ -45,8 +45,3 @@ class SpecError(LolaDataError):
         super().__init__(f"{where}: {field}: {problem}" if field else f"{where}: {problem}")
         self.path, self.line, self.field = path, line, field
 
-
-class NotImplementedYet(LolaDataError):
-    """A command that a later issue owns; it says so and exits with status 2."""
-
-    exit_code = 2

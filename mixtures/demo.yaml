@@ -21,7 +21,7 @@ sample:
 
 datasets:
   - name: demo_synthetic
-    weight: 35
+    weight: 30
     note: three cameras at 10 fps
   - name: demo_two_cam
     weight: 20
@@ -37,6 +37,9 @@ datasets:
     weight: 10
     views: {wrist: wrist_left}   # two-armed: the left wrist camera fills the wrist slot
     note: generated raw release converted by `convert agibot` (30 fps, sub-task text per frame)
+  - name: franka_teleop
+    weight: 5
+    note: two scripted Xbox-teleop episodes on the simulated FR3, recorded to MCAP, 20 fps
   - name: demo_one_cam
     weight: 5
     views: {primary: top}  # this robot's only camera is called `top`

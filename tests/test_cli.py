@@ -35,12 +35,10 @@ def test_validate_failure_is_one_line_and_nonzero(tmp_path, schema):
     assert "info.json" in bad.stderr
 
 
-def test_missing_store_and_stub_commands():
+def test_missing_inputs_are_one_line_errors():
     missing = _cli("inspect", "/nonexistent/store")
     assert missing.returncode == 1 and "/nonexistent/store: no such store folder" in missing.stderr
     no_store = _cli("mix", "--spec", "mixtures/pretrain.yaml", "--store", "x")
     assert no_store.returncode == 1 and no_store.stderr == "lola-data: error: x: no such store folder\n"
-    stub = _cli("teleop")
-    assert stub.returncode == 2 and "issue #5" in stub.stderr
-    conv = _cli("convert", "franka", "src", "--out", "store")
-    assert conv.returncode == 2 and "not implemented yet" in conv.stderr
+    conv = _cli("convert", "franka", "/nonexistent/log.mcap", "--out", "store")
+    assert conv.returncode == 1 and "no .mcap file or rosbag2 folder" in conv.stderr

@@ -24,7 +24,8 @@ def test_magic_soup_plus_is_size_scaled_and_demo_loads():
     s = load_spec(MIXTURES / "oxe_magic_soup_plus.yaml")
     assert s.weighting == "size_scaled" and len(s.datasets) == 27
     assert {d.name for d in load_spec(MIXTURES / "demo.yaml").datasets} == {
-        "demo_synthetic", "demo_two_cam", "demo_one_cam", "bridge_dataset", "fractal20220817_data", "agibot_world"}
+        "demo_synthetic", "demo_two_cam", "demo_one_cam", "bridge_dataset", "fractal20220817_data", "agibot_world",
+        "franka_teleop"}
 
 
 GOOD = """name: t

@@ -1,0 +1,210 @@
+"""`lola-data convert franka SRC --out STORE [--topics map.yaml] [--fps 20]`.
+
+Each log (an .mcap file, or a rosbag2 folder) is read, resampled (resample.py) and written as one
+store episode per run of consecutive frames, keyed `<log name>/run-<k>`, into the dataset
+`franka_teleop`. A re-run skips keys already written.
+
+- state (15): fr3 joints 1-7 (rad), gripper width (m), TCP x, y, z (m) and quaternion x, y, z, w
+  (base frame; from the pose topic, or FK of the joints when the log has none);
+- action (7): the next frame's TCP motion, [dx, dy, dz] and [droll, dpitch, dyaw] of
+  R_next · R^T (base frame), then the next frame's gripper opening width / 0.08 (1 = open): the
+  delta-EEF + gripper encoding of the OXE part of the mixture. The last frame of a run has no
+  next frame and is dropped (counted);
+- cameras: primary (right), secondary (left), top, wrist, as the topic map names them;
+- task text per frame: the operator's sub-task marks split the episode; segment k gets the k-th
+  sub-task name when the log lists them, else the instruction. The instruction, sub-tasks, marks
+  and drop counts go to `lola/franka_episodes.jsonl`.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+from tqdm import tqdm
+
+from converters.franka.read import Episode, LogError, read_episode
+from converters.franka.resample import Resampled, Run, resample
+from converters.franka.topics import TopicMap, load_topic_map
+from lola_data.cache import build_cache
+from lola_data.store import DatasetSchema, DatasetWriter, FeatureSet
+from lola_data.store import layout as store_layout
+from lola_data.store import sidecar
+from lola_data.store.atomic import atomic_write_json
+from teleop import kinematics as kin
+
+NAME = "franka_teleop"
+META_FILE = "franka_episodes.jsonl"
+GRIPPER_MAX = 0.08
+STATE_NAMES = [f"joint_{i}" for i in range(1, 8)] + ["gripper_width", "ee_x", "ee_y", "ee_z", "ee_qx", "ee_qy",
+                                                     "ee_qz", "ee_qw"]
+ACTION_NAMES = ["delta_ee_x", "delta_ee_y", "delta_ee_z", "delta_ee_roll", "delta_ee_pitch", "delta_ee_yaw",
+                "gripper_open"]
+
+
+@dataclass
+class FrankaOptions:
+    topics: Path | None = None
+    fps: int = 20
+    instruction: str | None = None  # for logs without our episode metadata
+    progress: bool = True
+    cache: bool = True
+
+
+def find_logs(src: Path) -> list[Path]:
+    if src.is_file():
+        return [src]
+    if (src / "metadata.yaml").exists():
+        return [src]  # one rosbag2 folder
+    if src.is_dir():
+        logs = sorted([p for p in src.glob("*.mcap")] + [p for p in src.iterdir() if (p / "metadata.yaml").exists()])
+        if logs:
+            return logs
+    raise LogError(f"{src}: no .mcap file or rosbag2 folder (metadata.yaml) here")
+
+
+def _poses(ep: Episode, run: Run) -> tuple[np.ndarray, np.ndarray]:
+    """TCP positions [T, 3] and rotation matrices [T, 3, 3] of a run's frames."""
+    if "pose" in run.index:
+        vals = ep.streams["pose"].values
+        pos = np.array([vals[i][0] for i in run.index["pose"]])
+        rot = np.array([kin.quat_matrix(vals[i][1]) for i in run.index["pose"]])
+        return pos, rot
+    arm = ep.streams["arm"].values
+    tcp = [kin.fk(arm[i]) for i in run.index["arm"]]
+    return np.array([t[:3, 3] for t in tcp]), np.array([t[:3, :3] for t in tcp])
+
+
+def frame_tasks(ep: Episode, run: Run, start_ns: int, default: str) -> list[str]:
+    instruction = ep.metadata.get("instruction") or default
+    subtasks = json.loads(ep.metadata.get("subtasks", "[]"))
+    marks = np.array(json.loads(ep.metadata.get("marks_s", "[]")), float)
+    t = (run.times - start_ns) / 1e9
+    k = np.searchsorted(marks, t, side="right")  # marks passed so far
+    return [subtasks[i] if i < len(subtasks) else instruction for i in k]
+
+
+def run_columns(ep: Episode, run: Run, views: list[str]) -> dict[str, np.ndarray]:
+    """State, action and images of a run, minus its last frame (which has no next frame)."""
+    arm, grip = ep.streams["arm"].values, ep.streams["gripper"].values
+    joints = np.array([arm[i] for i in run.index["arm"]])
+    width = np.array([grip[i] for i in run.index["gripper"]])
+    pos, rot = _poses(ep, run)
+    quat = np.array([kin.matrix_quat(r) for r in rot])
+    state = np.concatenate([joints, width[:, None], pos, quat], 1)[:-1].astype(np.float32)
+    drot = np.array([kin.matrix_rpy(rot[i + 1] @ rot[i].T) for i in range(len(rot) - 1)])
+    action = np.concatenate([pos[1:] - pos[:-1], drot, np.clip(width[1:] / GRIPPER_MAX, 0, 1)[:, None]], 1)
+    cols = {"observation.state": state, "action": action.astype(np.float32)}
+    for view in views:
+        jpegs = ep.streams[f"camera:{view}"].values
+        imgs = []
+        for i in run.index[f"camera:{view}"][:-1]:
+            img = cv2.imdecode(np.frombuffer(jpegs[i], np.uint8), cv2.IMREAD_COLOR_RGB)
+            if img is None:
+                raise LogError(f"{ep.path}: camera {view}: message {i} is not a decodable image")
+            imgs.append(img)
+        cols[f"observation.images.{view}"] = np.stack(imgs)
+    return cols
+
+
+def schema_for(views: dict[str, tuple[int, int]], fps: int) -> DatasetSchema:
+    spec: dict = {"observation.state": {"dtype": "float32", "shape": [15], "names": STATE_NAMES},
+                  "action": {"dtype": "float32", "shape": [7], "names": ACTION_NAMES}}
+    for view, (h, w) in views.items():
+        spec[f"observation.images.{view}"] = {"dtype": "video", "shape": [h, w, 3]}
+    source = {"converter": "converters.franka", "dataset": NAME, "robot": "Franka Research 3",
+              "action_encoding": "next-frame TCP delta xyz + rpy (base frame) + next-frame gripper width / 0.08 "
+                                 "(1 = open)", "episode_meta": f"lola/{META_FILE}"}
+    return DatasetSchema(fps=fps, features=FeatureSet.from_dict(spec), robot_type="franka_fr3", source=source)
+
+
+def _views(ep: Episode, topics: TopicMap) -> dict[str, tuple[int, int]]:
+    out = {}
+    for view in topics.cameras:
+        s = ep.streams.get(f"camera:{view}")
+        if s and s.values:
+            img = cv2.imdecode(np.frombuffer(s.values[0], np.uint8), cv2.IMREAD_COLOR)
+            if img is not None:
+                out[view] = img.shape[:2]
+    return out
+
+
+def convert_log(path: Path, topics: TopicMap, opt: FrankaOptions, writer_for) -> dict:
+    roles = topics.roles()
+    ep = read_episode(path, roles, required=("arm", "gripper"))
+    views = _views(ep, topics)
+    writer: DatasetWriter = writer_for(views)
+    cam_roles = [f"camera:{k.rsplit('.', 1)[-1]}" for k in writer.schema.features.video_keys]
+    missing = [r for r in cam_roles if r not in ep.streams]
+    if missing:
+        raise LogError(f"{path}: no messages for {', '.join(missing)} (the dataset's first log had them)")
+    required = ["arm", "gripper"] + (["pose"] if "pose" in ep.streams else []) + cam_roles
+    tol = {r: int(topics.tolerance(r) * 1e9) for r in required}
+    res: Resampled = resample(ep.streams, required, topics.reference, opt.fps, tol, int(topics.max_gap_s * 1e9))
+    start = int(ep.streams[topics.reference].times.min())
+    default = opt.instruction or path.stem.replace("_", " ")
+    written, too_short = 0, 0
+    for k, run in enumerate(res.runs):
+        key = f"{path.stem}/run-{k:03d}"
+        if len(run.times) < 2:
+            too_short += 1
+            continue
+        if writer.done(key):
+            continue
+        tasks = frame_tasks(ep, run, start, default)[:-1]
+        meta = {"log": str(path), "instruction": ep.metadata.get("instruction") or default,
+                "subtasks": json.loads(ep.metadata.get("subtasks", "[]")),
+                "marks_s": json.loads(ep.metadata.get("marks_s", "[]")), "run": k,
+                "start_s": round((int(run.times[0]) - start) / 1e9, 6)}
+        sidecar.stage_meta(writer.store, NAME, key, meta)
+        writer.add_episode(key, run_columns(ep, run, [r.split(":")[1] for r in cam_roles]), tasks)
+        written += 1
+    return {"log": str(path), "grid_frames": res.grid_frames, "dropped": dict(res.dropped),
+            "clock_jumps": res.clock_jumps, "runs": len(res.runs), "runs_too_short": too_short,
+            "episodes_written": written, "frames": int(sum(max(0, len(r.times) - 1) for r in res.runs)),
+            "warnings": ep.warnings}
+
+
+def run_franka(src: str | Path, store: str | Path, opt: FrankaOptions) -> dict:
+    src, store = Path(src), Path(store)
+    topics = load_topic_map(opt.topics)
+    logs = find_logs(src)
+    print(f"converting {len(logs)} Franka log(s) at {opt.fps} fps -> {store / NAME}")
+    writers: list[DatasetWriter] = []
+
+    def writer_for(views):
+        if not writers:
+            writers.append(DatasetWriter(store, NAME, schema_for(views, opt.fps)))
+        return writers[0]
+
+    t0 = time.perf_counter()
+    results = []
+    try:
+        for path in tqdm(logs, desc="franka", unit="log", disable=not opt.progress):
+            results.append(convert_log(path, topics, opt, writer_for))
+            for w in results[-1]["warnings"]:
+                print(f"lola-data: warning: {w}")
+    except BaseException:
+        for w in writers:
+            w.close(seal_staged=False)  # staged episodes stay staged; a re-run seals them
+        raise
+    for w in writers:
+        w.close()
+    sidecar.merge_meta(store, NAME, META_FILE)
+    if opt.cache and (store / NAME / store_layout.INFO_PATH).exists():
+        build_cache(store / NAME, progress=opt.progress)
+    report = {"src": str(src), "store": str(store), "dataset": NAME, "fps": opt.fps,
+              "seconds": round(time.perf_counter() - t0, 3), "logs": results}
+    path = store / ".reports" / f"convert-franka-{time.strftime('%Y%m%d-%H%M%S')}.json"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_json(path, report)
+    frames = sum(r["frames"] for r in results)
+    drops = sum(sum(r["dropped"].values()) for r in results)
+    print(f"{sum(r['episodes_written'] for r in results)} episodes, {frames} frames; {drops} frames dropped "
+          f"(stale or missing streams); report: {path}")
+    return report
+

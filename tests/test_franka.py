@@ -1,0 +1,213 @@
+"""Recorder -> MCAP -> converter round trip, and the converter on franka_ros2-style rosbag2 bags."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rosbags.highlevel import AnyReader
+
+from converters.franka.convert import ACTION_NAMES, NAME, STATE_NAMES, FrankaOptions, run_franka
+from franka_helpers import TOPIC_MAP, record_scripted, write_franka_bag
+from lola_data.cli import main
+from lola_data.store import DatasetReader, validate_store
+from teleop import kinematics as kin
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    root = tmp_path_factory.mktemp("franka")
+    logs = root / "logs"
+    logs.mkdir()
+    info = [record_scripted(logs / f"episode_{i}.mcap", start_ns=1_700_000_000_000_000_000 + i * 10**12)
+            for i in range(2)]
+    report = run_franka(logs, root / "store", FrankaOptions(progress=False))
+    return logs, root / "store", info, report
+
+
+def _recorded_messages(path: Path) -> dict:
+    out: dict = {}
+    with AnyReader([path]) as r:
+        for conn, t, raw in r.messages():
+            msg = r.deserialize(raw, conn.msgtype)
+            out.setdefault(conn.topic, []).append(msg)
+    return out
+
+
+def test_round_trip_state_actions_cameras_and_subtasks(recorded):
+    logs, store, info, report = recorded
+    validate_store(store)
+    r = DatasetReader(store / NAME)
+    assert r.fps == 20 and r.num_episodes == 2
+    assert r.features["observation.state"].names == STATE_NAMES and r.features["action"].names == ACTION_NAMES
+    assert set(r.features.video_keys) == {f"observation.images.{v}" for v in ("primary", "secondary", "top", "wrist")}
+    for e, log in enumerate(sorted(logs.glob("*.mcap"))):
+        msgs = _recorded_messages(log)
+        joints = np.array([x.position for x in msgs["/franka/joint_states"]])
+        width = np.array([x.position.sum() for x in msgs["/franka_gripper/joint_states"]])
+        pos = np.array([[x.pose.position.x, x.pose.position.y, x.pose.position.z]
+                        for x in msgs["/franka_robot_state_broadcaster/current_pose"]])
+        n = len(joints) - 1  # the recorder's 20 Hz ticks are the frames; the last has no next frame
+        cols = r.frames(e, columns=["observation.state", "action", "task_index"])
+        assert r.episode(e).length == n == info[e]["control_steps"] - 1
+        assert np.allclose(cols["observation.state"][:, :7], joints[:n], atol=1e-6)
+        assert np.allclose(cols["observation.state"][:, 7], width[:n], atol=1e-6)
+        assert np.allclose(cols["observation.state"][:, 8:11], pos[:n], atol=1e-6)
+        assert np.allclose(cols["action"][:, :3], pos[1:] - pos[:-1], atol=1e-6)
+        assert np.allclose(cols["action"][:, 6], np.clip(width[1:] / 0.08, 0, 1), atol=1e-6)
+        tasks = [r.tasks[t] for t in cols["task_index"]]
+        mark = info[e]["subtask_marks"][0]
+        want = ["reach the block" if k / 20 < mark - 1e-9 else "carry it over" for k in range(n)]
+        assert tasks == want
+    lines = [json.loads(x) for x in (store / NAME / "lola" / "franka_episodes.jsonl").read_text().splitlines()]
+    assert lines[0]["instruction"] == "put the block in the bowl" and lines[0]["marks_s"] == info[0]["subtask_marks"]
+    assert all(not log["dropped"] for log in report["logs"])
+
+
+def _expected_frames(stamps: dict, tol: dict, jump_at_ns: int | None, fps: int = 20) -> tuple[int, dict]:
+    """The converter's rule, computed here with plain loops: frames of 1/fps from the arm's first
+    stamp to its last per clock segment; a frame is kept when every stream's latest message at or
+    before it is within its tolerance."""
+    arm = stamps["/franka/joint_states"]
+    segments = [(min(arm), max(arm))] if jump_at_ns is None else \
+        [(min(t for t in arm if t < jump_at_ns), max(t for t in arm if t < jump_at_ns)),
+         (min(t for t in arm if t >= jump_at_ns), max(t for t in arm if t >= jump_at_ns))]
+    kept, dropped = 0, {}
+    for lo, hi in segments:
+        period = 1e9 / fps
+        k = 0
+        while lo + round(k * period) <= hi:
+            t = lo + round(k * period)
+            ok = True
+            for topic, role in tol.items():
+                same_side = (lambda s: (s < jump_at_ns) == (t < jump_at_ns)) if jump_at_ns else (lambda s: True)
+                prior = [s for s in stamps[topic] if s <= t and same_side(s)]
+                if not prior:
+                    reason = "missing"
+                elif t - max(prior) > role[1]:
+                    reason = "stale"
+                else:
+                    continue
+                if ok:
+                    dropped[f"{role[0]} {reason}"] = dropped.get(f"{role[0]} {reason}", 0) + 1
+                ok = False
+            kept += ok
+            k += 1
+    return kept, dropped
+
+
+def test_franka_ros2_bag_with_jitter_drops_a_15hz_gripper_and_a_clock_jump(tmp_path):
+    bag = tmp_path / "bag"
+    stamps = write_franka_bag(bag, jump_at_s=2.0, jump_s=5.0, camera_gap=(1.0, 1.3))
+    (tmp_path / "topics.yaml").write_text(TOPIC_MAP)
+    report = run_franka(bag, tmp_path / "store", FrankaOptions(topics=tmp_path / "topics.yaml", progress=False,
+                                                               instruction="wipe the table"))
+    log = report["logs"][0]
+    start = min(stamps["/franka/joint_states"])
+    tol = {"/franka/joint_states": ("arm", 0.1e9), "/franka_gripper/joint_states": ("gripper", 0.1e9),
+           "/franka_robot_state_broadcaster/current_pose": ("pose", 0.1e9),
+           "/camera/color/image_raw/compressed": ("camera:primary", 0.05e9)}
+    kept, dropped = _expected_frames(stamps, tol, start + int(2.0e9) + int(5.0e9) - int(0.01e9))
+    assert log["clock_jumps"] == 1
+    assert log["dropped"] == dropped and sum(dropped.values()) > 0
+    assert log["grid_frames"] - sum(log["dropped"].values()) == kept
+    r = DatasetReader(tmp_path / "store" / NAME)
+    assert r.num_frames == log["frames"] == kept - log["runs"]  # each run loses its last frame (no next pose)
+    assert r.num_episodes == log["runs"] >= 3  # the camera outage and the clock jump both split the log
+    assert set(r.tasks) == {"wipe the table"}
+    validate_store(tmp_path / "store")
+
+
+def test_a_ros2_bag_without_franka_topics_says_what_it_found_and_needs(tmp_path, capsys):
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    from teleop.mcap_out import typestore
+
+    ts = typestore()
+    with Writer(tmp_path / "chatter", version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        c = w.add_connection("/chatter", "std_msgs/msg/String", typestore=ts)
+        for i in range(5):
+            w.write(c, i * 10**8, ts.serialize_cdr(ts.types["std_msgs/msg/String"](data=f"hi {i}"), "std_msgs/msg/String"))
+    assert main(["convert", "franka", str(tmp_path / "chatter"), "--out", str(tmp_path / "s")]) == 1
+    err = capsys.readouterr().err.strip().splitlines()[-1]  # (after the progress bar)
+    assert err.startswith("lola-data: error: ") and "missing topics for arm: one of /franka/joint_states" in err
+    assert "gripper: one of /franka_gripper/joint_states" in err and "/chatter (std_msgs/msg/String)" in err
+    assert not (tmp_path / "s" / NAME).exists()
+
+
+def test_a_truncated_mcap_converts_what_is_recoverable_or_fails_clearly(tmp_path, capsys):
+    log = tmp_path / "episode.mcap"
+    record_scripted(log)
+    data = log.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[:len(data) // 2])
+    assert main(["convert", "franka", str(cut), "--out", str(tmp_path / "s")]) == 0
+    out = capsys.readouterr().out
+    assert "warning: cut.mcap: truncated or damaged after" in out
+    r = DatasetReader(tmp_path / "s" / NAME)
+    assert 0 < r.num_frames < 60
+    validate_store(tmp_path / "s")
+    stub = tmp_path / "stub.mcap"
+    stub.write_bytes(data[:40])
+    assert main(["convert", "franka", str(stub), "--out", str(tmp_path / "s2")]) == 1
+    assert "stub.mcap" in capsys.readouterr().err
+    assert not (tmp_path / "s2" / NAME).exists()
+
+
+def test_cli_records_a_scripted_episode(tmp_path, capsys):
+    script = tmp_path / "s.yaml"
+    script.write_text("profile: xpad\nsteps:\n  - {seconds: 0.5, left_y: 1.0}\n  - {seconds: 0.2, buttons: [b]}\n")
+    out = tmp_path / "e.mcap"
+    assert main(["teleop", "record", "--input", f"scripted:{script}", "--out", str(out), "--instruction", "go",
+                 "--seconds", "5"]) == 0
+    assert "recorded 11 control steps" in capsys.readouterr().out  # B ends the episode on its press
+    pos = [np.array([x.pose.position.x for x in _recorded_messages(out)["/franka_robot_state_broadcaster/current_pose"]])]
+    assert pos[0][-1] > pos[0][0] + 0.03  # the stick moved the arm forward
+    assert kin.Q_READY.shape == (7,)
+
+
+def test_json_channels_in_a_bare_mcap(tmp_path):
+    """Non-ROS loggers: JSON-encoded channels with ROS field names convert too (no cameras here)."""
+    import json as js
+
+    from mcap.writer import Writer
+
+    path = tmp_path / "json_log.mcap"
+    with open(path, "wb") as f:
+        w = Writer(f)
+        w.start()
+        sid = w.register_schema(name="JointState", encoding="jsonschema", data=b"{}")
+        arm = w.register_channel("/franka/joint_states", "json", sid)
+        grip = w.register_channel("/franka_gripper/joint_states", "json", sid)
+        for k in range(30):  # 20 Hz arm and gripper for 1.5 s
+            t = 10**18 + k * 50_000_000
+            stamp = {"sec": t // 10**9, "nanosec": t % 10**9}
+            q = (kin.Q_READY + 0.01 * k).tolist()
+            w.add_message(arm, log_time=t, publish_time=t, data=js.dumps(
+                {"header": {"stamp": stamp}, "name": [f"fr3_joint{j}" for j in range(1, 8)], "position": q}).encode())
+            w.add_message(grip, log_time=t, publish_time=t, data=js.dumps(
+                {"header": {"stamp": stamp}, "name": ["a", "b"], "position": [0.03, 0.03]}).encode())
+        w.finish()
+    run_franka(path, tmp_path / "store", FrankaOptions(progress=False, instruction="json"))
+    r = DatasetReader(tmp_path / "store" / NAME)
+    assert r.num_frames == 29 and not r.features.video_keys
+    state = r.frames(0, columns=["observation.state"])["observation.state"]
+    assert np.allclose(state[:, :7], kin.Q_READY + 0.01 * np.arange(29)[:, None], atol=1e-6)
+    assert np.allclose(state[:, 8:11], [kin.fk(kin.Q_READY + 0.01 * k)[:3, 3] for k in range(29)], atol=1e-6)  # FK
+
+
+def test_replaying_recorded_joy_reproduces_the_episode(tmp_path):
+    from teleop.inputs import ReplayInput
+    from teleop.recorder import record
+    from teleop.sim import SimFranka
+
+    first = tmp_path / "first.mcap"
+    record_scripted(first)
+    again = tmp_path / "again.mcap"
+    record(SimFranka(height=96, width=128), ReplayInput(first), again, "again", seconds=10)
+    a = _recorded_messages(first)["/franka/joint_states"]
+    b = _recorded_messages(again)["/franka/joint_states"]
+    n = min(len(a), len(b))
+    assert n > 40 and np.allclose([x.position for x in a[:n]], [x.position for x in b[:n]], atol=1e-9)
