@@ -119,10 +119,14 @@ def _teleop_record(args: argparse.Namespace) -> None:
           f"({r['seconds']} s, {len(r['subtask_marks'])} sub-task marks) -> {r['out']}")
 
 
+def _group(sub, name: str, help: str):
+    """A command with subcommands of its own (`cache build`, `teleop record`)."""
+    return sub.add_parser(name, help=help).add_subparsers(dest=f"{name}_command", required=True)
+
+
 def _add_teleop(sub) -> None:
-    t = sub.add_parser("teleop", help="Xbox teleoperation and the 20 Hz MCAP recorder").add_subparsers(
-        dest="teleop_command", required=True)
-    s = t.add_parser("record", help="record one episode to MCAP")
+    s = _group(sub, "teleop", "Xbox teleoperation and the 20 Hz MCAP recorder").add_parser(
+        "record", help="record one episode to MCAP")
     s.add_argument("--backend", default="sim", help="robot backend (sim)")
     s.add_argument("--input", required=True, help="scripted:PATH, replay:FILE.mcap or gamepad[:INDEX]")
     s.add_argument("--out", required=True, help="episode .mcap")
@@ -227,9 +231,8 @@ def _cache_build(args: argparse.Namespace) -> None:
 
 
 def _add_cache(sub) -> None:
-    c = sub.add_parser("cache", help="the sampling cache in each dataset's lola/ sidecar").add_subparsers(
-        dest="cache_command", required=True)
-    s = c.add_parser("build", help="build (or refresh when stale) the sampling cache")
+    s = _group(sub, "cache", "the sampling cache in each dataset's lola/ sidecar").add_parser(
+        "build", help="build (or refresh when stale) the sampling cache")
     s.add_argument("store")
     s.add_argument("--datasets", help="comma-separated dataset names (default: all)")
     s.add_argument("--resize", default="stretch", choices=["stretch", "pad", "crop"])
