@@ -38,7 +38,7 @@ def instruction(e: int) -> str:
 
 
 def fixture_dataset(root: Path, name: str, episodes: int = 2, steps: int = 3, shards: int = 1,
-                    seed: int = 0) -> Path:
+                    seed: int = 0, template: str | None = None) -> Path:
     """root/<dir>/<version>/ for registry entry `name`, from its published feature spec."""
     recipe = Registry().get(name)
     features = load_features(spec_path(name))
@@ -53,4 +53,5 @@ def fixture_dataset(root: Path, name: str, episodes: int = 2, steps: int = 3, sh
         made.append(fake_episode(features, steps, rng, image=smooth_image, overrides=over))
     per = -(-episodes // shards)
     return write_rlds(root, SPEC_STEM.get(name, name), "0.1.0", features,
-                      {"train": [made[i:i + per] for i in range(0, episodes, per)]})
+                      {"train": [made[i:i + per] for i in range(0, episodes, per)]},
+                      **({"template": template} if template else {}))

@@ -211,3 +211,78 @@ def test_replaying_recorded_joy_reproduces_the_episode(tmp_path):
     b = _recorded_messages(again)["/franka/joint_states"]
     n = min(len(a), len(b))
     assert n > 40 and np.allclose([x.position for x in a[:n]], [x.position for x in b[:n]], atol=1e-9)
+
+
+def _proto_types():
+    """JointState/PoseStamped-shaped protobuf messages, built from descriptors (no generated code)."""
+    from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+
+    fd = descriptor_pb2.FileDescriptorProto(name="lola_test.proto", package="lola_test", syntax="proto3")
+    fd.dependency.append("google/protobuf/timestamp.proto")
+    F = descriptor_pb2.FieldDescriptorProto
+    js = fd.message_type.add(name="JointState")
+    js.field.add(name="timestamp", number=1, type=F.TYPE_MESSAGE, type_name=".google.protobuf.Timestamp")
+    js.field.add(name="name", number=2, type=F.TYPE_STRING, label=F.LABEL_REPEATED)
+    js.field.add(name="position", number=3, type=F.TYPE_DOUBLE, label=F.LABEL_REPEATED)
+    pool = descriptor_pool.DescriptorPool()
+    from google.protobuf import timestamp_pb2
+
+    pool.AddSerializedFile(timestamp_pb2.DESCRIPTOR.serialized_pb)
+    pool.Add(fd)
+    return message_factory.GetMessageClass(pool.FindMessageTypeByName("lola_test.JointState"))
+
+
+def test_protobuf_channels(tmp_path):
+    """A protobuf logger's joint states decode through their own descriptors; FK gives the pose."""
+    from mcap_protobuf.writer import Writer
+
+    JointState = _proto_types()
+    path = tmp_path / "proto_log.mcap"
+    with open(path, "wb") as f:
+        w = Writer(f)
+        for k in range(20):
+            t = 10**18 + k * 50_000_000
+            for topic, names, pos in (("/franka/joint_states", [f"fr3_joint{j}" for j in range(1, 8)],
+                                       (kin.Q_READY + 0.01 * k).tolist()),
+                                      ("/franka_gripper/joint_states", ["a", "b"], [0.02, 0.02])):
+                msg = JointState(name=names, position=pos)
+                msg.timestamp.FromNanoseconds(t)
+                w.write_message(topic, msg, log_time=t, publish_time=t)
+        w.finish()
+    run_franka(path, tmp_path / "store", FrankaOptions(progress=False, instruction="proto"))
+    state = DatasetReader(tmp_path / "store" / NAME).frames(0, columns=["observation.state"])["observation.state"]
+    assert len(state) == 19 and np.allclose(state[:, 7], 0.04)
+    assert np.allclose(state[:, :7], kin.Q_READY + 0.01 * np.arange(19)[:, None], atol=1e-6)
+
+
+def test_pose_from_the_franka_robot_state_topic(tmp_path):
+    """franka_ros2's robot-state broadcaster: the EE pose is FrankaRobotState.o_t_ee (here a
+    definition reduced to the fields the converter reads; the bag embeds it, as rosbag2 does)."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import get_types_from_msg
+
+    from teleop import mcap_out as m
+
+    ts = m.typestore()
+    name = "franka_msgs/msg/FrankaRobotState"
+    if name not in ts.types:
+        ts.register(get_types_from_msg("std_msgs/Header header\ngeometry_msgs/PoseStamped o_t_ee\n", name))
+    offset = np.array([0.0, 0.0, 0.05])  # differs from FK, so the test sees which one was used
+    with Writer(tmp_path / "bag", version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        arm = w.add_connection("/franka/joint_states", "sensor_msgs/msg/JointState", typestore=ts)
+        grip = w.add_connection("/franka_gripper/joint_states", "sensor_msgs/msg/JointState", typestore=ts)
+        rs = w.add_connection("/franka_robot_state_broadcaster/robot_state", name, typestore=ts)
+        for k in range(10):
+            t = 10**18 + k * 50_000_000
+            q = kin.Q_READY + 0.01 * k
+            tcp = kin.fk(q)
+            w.write(arm, t, ts.serialize_cdr(m.joint_state(t, [f"fr3_joint{j}" for j in range(1, 8)], q),
+                                             "sensor_msgs/msg/JointState"))
+            w.write(grip, t, ts.serialize_cdr(m.joint_state(t, ["a", "b"], [0.01, 0.01]), "sensor_msgs/msg/JointState"))
+            state = ts.types[name](header=m.header(t), o_t_ee=m.pose_stamped(t, tcp[:3, 3] + offset,
+                                                                              kin.matrix_quat(tcp[:3, :3])))
+            w.write(rs, t, ts.serialize_cdr(state, name))
+    run_franka(tmp_path / "bag", tmp_path / "store", FrankaOptions(progress=False, instruction="rs"))
+    got = DatasetReader(tmp_path / "store" / NAME).frames(0, columns=["observation.state"])["observation.state"]
+    want = np.array([kin.fk(kin.Q_READY + 0.01 * k)[:3, 3] + offset for k in range(9)])
+    assert np.allclose(got[:, 8:11], want, atol=1e-6)

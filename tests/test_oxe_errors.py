@@ -101,3 +101,14 @@ def test_an_unknown_dataset_name_lists_close_matches(tmp_path, capsys):
     assert main(["convert", "oxe", str(src.parents[1]), "--out", str(tmp_path / "s"), "--datasets", "cmu_strech"]) == 1
     err = capsys.readouterr().err.strip()
     assert "unknown OXE dataset 'cmu_strech'; did you mean cmu_stretch" in err
+
+
+def test_shards_follow_the_splits_filepath_template_not_a_glob(tmp_path):
+    """Language Table's dummy data names shards `...-00000` ({SHARD_INDEX}, no `-of-`): the
+    converter finds them through dataset_info.json, and ignores stray files a glob would catch."""
+    src = fixture_dataset(tmp_path / "src", NAME, episodes=4, steps=3, shards=2,
+                          template="{DATASET}-{SPLIT}.{FILEFORMAT}-{SHARD_INDEX}")
+    assert sorted(p.name for p in src.glob("*.tfrecord*")) == [f"{NAME}-train.tfrecord-0000{i}" for i in range(2)]
+    (src / f"{NAME}-train.tfrecord-00000-of-00002").write_bytes(b"stray")  # what a glob for -of- would read
+    assert main(["convert", "oxe", str(src), "--out", str(tmp_path / "store"), "--no-cache"]) == 0
+    assert DatasetReader(tmp_path / "store" / NAME).num_episodes == 4

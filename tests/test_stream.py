@@ -135,3 +135,17 @@ def test_realized_counts_follow_the_weights_per_batch(store, spec):
     rows = [StreamPlan(store, spec, 12).schedule.rows(s) for s in range(50)]
     counts = np.array([np.bincount(r.dataset, minlength=2) for r in rows])
     assert (counts == [8, 4]).all()  # 2:1 of 12, exactly, every batch
+
+
+def test_size_scaled_weighting_multiplies_weights_by_dataset_frames(store, tmp_path):
+    from fractions import Fraction
+
+    p = tmp_path / "scaled.yaml"
+    p.write_text(spec_text([{"name": "arm", "weight": 1}, {"name": "duo", "weight": 3}]).replace(
+        "name: test", "name: test\nweighting: size_scaled"))
+    plan = StreamPlan(store, p, 12)
+    frames = {"arm": sum(ARM), "duo": sum(DUO)}
+    total = 1 * frames["arm"] + 3 * frames["duo"]
+    assert [m.target for m in plan.mixture.present] == [Fraction(frames["arm"], total), Fraction(3 * frames["duo"], total)]
+    counts = np.bincount(np.concatenate([plan.schedule.rows(s).dataset for s in range(100)]), minlength=2)
+    assert abs(counts[0] - 1200 * frames["arm"] / total) <= 1.5

@@ -3,7 +3,8 @@
 MCAP files are read in one streaming pass with the `mcap` library (file order kept, so a clock
 jump can be placed; a truncated file yields what precedes the damage, with a warning). CDR
 messages are decoded with rosbags, from the message definitions embedded in the file; JSON
-channels are decoded as JSON. rosbag2 folders (metadata.yaml + mcap/db3) are read with rosbags'
+channels as JSON; protobuf channels with mcap_protobuf from the schema's descriptors (fields
+named as in the ROS messages; stamps from `header.stamp` or a Foxglove-style `timestamp`). rosbag2 folders (metadata.yaml + mcap/db3) are read with rosbags'
 AnyReader. Stamps: the message header's stamp when set, else the log time.
 """
 
@@ -45,6 +46,10 @@ def _stamp(msg: Any, log_time: int) -> int:
     if h is None and isinstance(msg, dict):
         h = msg.get("header")
     if h is None:
+        ts = getattr(msg, "timestamp", None)  # Foxglove-style protobuf: google.protobuf.Timestamp
+        if ts is not None and hasattr(ts, "seconds"):
+            t = int(ts.seconds) * 1_000_000_000 + int(ts.nanos)
+            return t if t > 0 else log_time
         return log_time
     st = h.stamp if not isinstance(h, dict) else h.get("stamp", {})
     sec = st.sec if not isinstance(st, dict) else st.get("sec", 0)
@@ -55,6 +60,10 @@ def _stamp(msg: Any, log_time: int) -> int:
 
 def _field(msg: Any, name: str) -> Any:
     return msg[name] if isinstance(msg, dict) else getattr(msg, name)
+
+
+def _has(msg: Any, name: str) -> bool:
+    return name in msg if isinstance(msg, dict) else hasattr(msg, name)
 
 
 def extract(role: str, msg: Any) -> Any:
@@ -70,8 +79,8 @@ def extract(role: str, msg: Any) -> Any:
         return pos[:7]
     if role == "gripper":  # fingers are each half the width
         return float(np.sum(np.asarray(_field(msg, "position"), np.float64)[:2]))
-    if role == "pose":
-        p = _field(msg, "pose")
+    if role == "pose":  # PoseStamped, or FrankaRobotState whose o_t_ee is the measured EE pose
+        p = _field(_field(msg, "o_t_ee") if _has(msg, "o_t_ee") else msg, "pose")
         pos, ori = _field(p, "position"), _field(p, "orientation")
         return (np.array([_field(pos, k) for k in "xyz"], np.float64),
                 np.array([_field(ori, k) for k in "xyzw"], np.float64))
@@ -154,9 +163,13 @@ def _read_mcap(path: Path, roles: dict[str, tuple[str, ...]]):
             decode = lambda data, full=full: ts.deserialize_cdr(data, full)  # noqa: E731
         elif ch.message_encoding == "json":
             decode = lambda data: json.loads(data)  # noqa: E731
+        elif ch.message_encoding == "protobuf":
+            from mcap_protobuf.decoder import DecoderFactory  # the schema's FileDescriptorSet decodes it
+
+            decode = DecoderFactory().decoder_for("protobuf", schema)
         else:
             raise LogError(f"{path}: topic {topic} uses message encoding {ch.message_encoding!r}; "
-                           f"supported: cdr (ROS 2), json")
+                           f"supported: cdr (ROS 2), json, protobuf")
         items = raw.get(ch.id, [])
         msgs = [decode(d) for _, _, d in items]
         streams[role] = Stream(topic, np.array([_stamp(m, lt) for m, (_, lt, _) in zip(msgs, items)], np.int64),

@@ -19,7 +19,9 @@ from lola_data.errors import LolaDataError
 class TopicMap:
     arm: tuple[str, ...] = ("/franka/joint_states", "/joint_states")
     gripper: tuple[str, ...] = ("/franka_gripper/joint_states",)
-    pose: tuple[str, ...] = ("/franka_robot_state_broadcaster/current_pose",)  # optional: FK of the arm otherwise
+    pose: tuple[str, ...] = ("/franka_robot_state_broadcaster/current_pose",  # PoseStamped
+                             "/franka_robot_state_broadcaster/robot_state")  # FrankaRobotState.o_t_ee
+    # pose is optional: without it the TCP pose is FK of the joints
     cameras: dict[str, tuple[str, ...]] = field(default_factory=lambda: {
         "primary": ("/cameras/right/image_raw/compressed",),
         "secondary": ("/cameras/left/image_raw/compressed",),

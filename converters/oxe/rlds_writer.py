@@ -95,8 +95,10 @@ def serializer_features(features):
     return swap(features)
 
 
-def write_rlds(root: Path, name: str, version: str, features, splits: dict[str, Sequence[Sequence[dict]]]) -> Path:
-    """Write `root/name/version/` with one tfrecord shard per inner list of episodes, per split."""
+def write_rlds(root: Path, name: str, version: str, features, splits: dict[str, Sequence[Sequence[dict]]],
+               template: str = TEMPLATE) -> Path:
+    """Write `root/name/version/` with one tfrecord shard per inner list of episodes, per split,
+    named by `template` (TFDS's default, or e.g. `{DATASET}-{SPLIT}.{FILEFORMAT}-{SHARD_INDEX}`)."""
     import tensorflow_datasets as tfds
 
     out = Path(root) / name / version
@@ -104,15 +106,15 @@ def write_rlds(root: Path, name: str, version: str, features, splits: dict[str, 
     writer = serializer_features(features)
     infos = []
     for split, shards in splits.items():
-        template = tfds.core.ShardedFileTemplate(data_dir=out, template=TEMPLATE, dataset_name=name, split=split,
-                                                 filetype_suffix="tfrecord")
-        paths = template.sharded_filepaths(len(shards))
+        names = tfds.core.ShardedFileTemplate(data_dir=out, template=template, dataset_name=name, split=split,
+                                              filetype_suffix="tfrecord")
+        paths = names.sharded_filepaths(len(shards))
         size = 0
         for path, episodes in zip(paths, shards):
             write_records(Path(path), (writer.serialize_example(e) for e in episodes))
             size += Path(path).stat().st_size
         infos.append(tfds.core.SplitInfo(name=split, shard_lengths=[len(s) for s in shards], num_bytes=size,
-                                         filename_template=template))
+                                         filename_template=names))
     ident = tfds.core.dataset_info.DatasetIdentity(name=name, version=tfds.core.Version(version), data_dir=str(out),
                                                    module_name="converters.oxe.rlds_writer")
     info = tfds.core.DatasetInfo(builder=ident, features=features)
