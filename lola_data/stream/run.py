@@ -3,7 +3,6 @@ out per dataset, and write the report, the index dump and the preview."""
 
 from __future__ import annotations
 
-import json
 import sys
 import time
 from dataclasses import dataclass
