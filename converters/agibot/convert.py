@@ -19,15 +19,16 @@ from tqdm import tqdm
 from converters.agibot import vectors
 from converters.agibot.episode import EpisodeSkip, load_episode
 from converters.agibot.layout import CAMERAS, DEFAULT_CAMERAS, FPS, AgibotError, EpisodeRef, RawRelease
-from lola_data.cache import build_cache
+from converters.report import write_report
+from lola_data.cache import build_store_cache
 from lola_data.errors import LolaDataError
 from lola_data.store import DatasetSchema, DatasetWriter, FeatureSet
 from lola_data.store import layout as store_layout
 from lola_data.store import sidecar
-from lola_data.store.atomic import atomic_write_json
+from lola_data.store.seal import seal
 
 NAME = "agibot_world"
-META_FILE = "lola/agibot_episodes.jsonl"
+META_FILE = "agibot_episodes.jsonl"  # in the dataset's lola/ sidecar
 
 
 @dataclass
@@ -68,7 +69,7 @@ def schema_for(release: RawRelease, first: EpisodeRef, cameras: tuple[str, ...])
                              "xyzw; head yaw/pitch; waist pitch/lift; base xy + quaternion xyzw",
               "action_encoding": "absolute commands in the state's order; gripper as 1 - closedness (1 = open); "
                                  "base as forward velocity and yaw rate",
-              "episode_meta": META_FILE}
+              "episode_meta": f"lola/{META_FILE}"}
     return DatasetSchema(fps=FPS, features=FeatureSet.from_dict(spec), robot_type="AgiBot_A2D", source=source)
 
 
@@ -95,13 +96,11 @@ def convert_episode(release: RawRelease, ref: EpisodeRef, writer: DatasetWriter,
     return res
 
 
-def _episode_task(root: str, task_id: int, episode_id: int, store: str, cameras: tuple[str, ...]) -> EpisodeResult:
+def _episode_task(root: str, ref: EpisodeRef, store: str, schema: DatasetSchema, cameras: tuple[str, ...]) -> EpisodeResult:
     from converters.ray_pool import maybe_die
 
     release = RawRelease(root)
-    ref = next(r for r in release.episodes(task_id) if r.episode_id == episode_id)
-    first = release.episodes(release.task_ids()[0])[0]
-    writer = DatasetWriter(Path(store), NAME, schema_for(release, first, cameras), threads=1, auto_seal=False)
+    writer = DatasetWriter(Path(store), NAME, schema, threads=1, auto_seal=False)
     try:
         return convert_episode(release, ref, writer, cameras, maybe_die)
     finally:
@@ -126,16 +125,16 @@ def run_agibot(src: str | Path, store: str | Path, opt: AgibotOptions) -> dict:
         if opt.ray:
             from converters.ray_pool import run_on_ray
 
-            jobs = [(str(release.root), r.task_id, r.episode_id, str(store), opt.cameras) for r in refs]
+            jobs = [(str(release.root), r, str(store), schema, opt.cameras) for r in refs]
             run_on_ray(_episode_task, jobs, address=opt.ray_address, workers=opt.workers,
                        on_result=lambda _a, res: (results.append(res), bar.update(1)))
-            DatasetWriter(store, NAME, schema).close()
+            seal(store, NAME, schema)  # tasks only stage: one seal, in key order
         else:
             with DatasetWriter(store, NAME, schema) as writer:
                 for ref in refs:
                     results.append(convert_episode(release, ref, writer, opt.cameras))
                     bar.update(1)
-    sidecar.merge_meta(store, NAME, META_FILE.split("/", 1)[1])
+    sidecar.merge_meta(store, NAME, META_FILE)
     seconds = time.perf_counter() - t0
     done = [r for r in results if not r.skipped]
     frames = sum(r.frames for r in done)
@@ -145,10 +144,8 @@ def run_agibot(src: str | Path, store: str | Path, opt: AgibotOptions) -> dict:
               "skipped": [{"key": r.key, "reason": r.skipped} for r in results if r.skipped],
               "notes": {r.key: r.notes for r in done if r.notes}}
     if opt.cache and (store / NAME / store_layout.INFO_PATH).exists():
-        build_cache(store / NAME, progress=opt.progress)
-    path = store / ".reports" / f"convert-agibot-{time.strftime('%Y%m%d-%H%M%S')}.json"
-    path.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write_json(path, report)
+        build_store_cache(store, [NAME], progress=opt.progress)
+    path = write_report(store, "agibot", report)
     print(f"{report['episodes']} episodes, {frames} frames in {seconds:.1f}s ({report['frames_per_second']} frames/s); "
           f"{len(report['skipped'])} skipped; report: {path}")
     for s in report["skipped"]:

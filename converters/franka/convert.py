@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import json
 import time
+from contextlib import ExitStack
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -30,11 +31,11 @@ from tqdm import tqdm
 from converters.franka.read import Episode, LogError, read_episode
 from converters.franka.resample import Resampled, Run, resample
 from converters.franka.topics import TopicMap, load_topic_map
-from lola_data.cache import build_cache
+from converters.report import write_report
+from lola_data.cache import build_store_cache
 from lola_data.store import DatasetSchema, DatasetWriter, FeatureSet
 from lola_data.store import layout as store_layout
 from lola_data.store import sidecar
-from lola_data.store.atomic import atomic_write_json
 from teleop import kinematics as kin
 
 NAME = "franka_teleop"
@@ -174,34 +175,26 @@ def run_franka(src: str | Path, store: str | Path, opt: FrankaOptions) -> dict:
     topics = load_topic_map(opt.topics)
     logs = find_logs(src)
     print(f"converting {len(logs)} Franka log(s) at {opt.fps} fps -> {store / NAME}")
-    writers: list[DatasetWriter] = []
-
-    def writer_for(views):
-        if not writers:
-            writers.append(DatasetWriter(store, NAME, schema_for(views, opt.fps)))
-        return writers[0]
-
     t0 = time.perf_counter()
     results = []
-    try:
+    with ExitStack() as stack:  # the writer seals on a clean exit; on an error its episodes stay staged
+        writers: list[DatasetWriter] = []
+
+        def writer_for(views):  # the first log's cameras fix the dataset's schema
+            if not writers:
+                writers.append(stack.enter_context(DatasetWriter(store, NAME, schema_for(views, opt.fps))))
+            return writers[0]
+
         for path in tqdm(logs, desc="franka", unit="log", disable=not opt.progress):
             results.append(convert_log(path, topics, opt, writer_for))
             for w in results[-1]["warnings"]:
                 print(f"lola-data: warning: {w}")
-    except BaseException:
-        for w in writers:
-            w.close(seal_staged=False)  # staged episodes stay staged; a re-run seals them
-        raise
-    for w in writers:
-        w.close()
     sidecar.merge_meta(store, NAME, META_FILE)
     if opt.cache and (store / NAME / store_layout.INFO_PATH).exists():
-        build_cache(store / NAME, progress=opt.progress)
+        build_store_cache(store, [NAME], progress=opt.progress)
     report = {"src": str(src), "store": str(store), "dataset": NAME, "fps": opt.fps,
               "seconds": round(time.perf_counter() - t0, 3), "logs": results}
-    path = store / ".reports" / f"convert-franka-{time.strftime('%Y%m%d-%H%M%S')}.json"
-    path.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write_json(path, report)
+    path = write_report(store, "franka", report)
     frames = sum(r["frames"] for r in results)
     drops = sum(sum(r["dropped"].values()) for r in results)
     print(f"{sum(r['episodes_written'] for r in results)} episodes, {frames} frames; {drops} frames dropped "

@@ -130,7 +130,8 @@ def _read_mcap(path: Path, roles: dict[str, tuple[str, ...]]):
 
     ts = typestore()
     schemas, channels, metadata, warnings = {}, {}, {}, []
-    raw: dict[int, list] = {}
+    wanted = {t for cands in roles.values() for t in cands}
+    raw: dict[int, list] = {}  # kept only for candidate topics (channels come before their messages)
     position = 0
     try:
         with open(path, "rb") as f:
@@ -142,7 +143,8 @@ def _read_mcap(path: Path, roles: dict[str, tuple[str, ...]]):
                 elif isinstance(rec, Metadata):
                     metadata.update(rec.metadata)
                 elif isinstance(rec, Message):
-                    raw.setdefault(rec.channel_id, []).append((position, rec.log_time, rec.data))
+                    if channels.get(rec.channel_id) is not None and channels[rec.channel_id].topic in wanted:
+                        raw.setdefault(rec.channel_id, []).append((position, rec.log_time, rec.data))
                     position += 1
     except (McapError, EOFError, ValueError, OSError) as exc:
         if position == 0:

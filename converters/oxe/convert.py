@@ -9,6 +9,7 @@ whatever ran the jobs.
 from __future__ import annotations
 
 import time
+from contextlib import ExitStack
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -18,9 +19,10 @@ from converters.oxe.registry import Recipe, Registry, RegistryError
 from converters.oxe.rlds import DecodeError, RldsDataset, RldsError, Shard, is_dataset_dir
 from converters.oxe.standardize import ACTION_NAMES, EpisodeError, standardize
 from converters.oxe.tfrecord import RecordError
-from lola_data.cache import build_cache
+from converters.report import write_report
+from lola_data.cache import build_store_cache
 from lola_data.store import DatasetSchema, DatasetWriter, FeatureSet
-from lola_data.store.atomic import atomic_write_json
+from lola_data.store.layout import INFO_PATH
 from lola_data.store.metadata import read_info
 
 
@@ -182,18 +184,12 @@ class Progress(tqdm):
 def _in_process(jobs: list[ShardJob], registry: Registry, store: Path, opt: OxeOptions, bar) -> list[ShardResult]:
     results = []
     writers: dict[str, DatasetWriter] = {}
-    try:
+    with ExitStack() as stack:  # a writer seals on a clean exit; on an error its episodes stay staged
         for job in jobs:
             recipe, rlds = registry.get(job.recipe), RldsDataset(job.source)
             if job.recipe not in writers:
-                writers[job.recipe] = DatasetWriter(store, recipe.name, schema_for(recipe, rlds))
+                writers[job.recipe] = stack.enter_context(DatasetWriter(store, recipe.name, schema_for(recipe, rlds)))
             results.append(convert_shard(job, recipe, rlds, writers[job.recipe], opt.skip_bad, bar.episode))
-    except BaseException:
-        for w in writers.values():
-            w.close(seal_staged=False)  # staged episodes stay; the next run seals them
-        raise
-    for w in writers.values():
-        w.close()
     return results
 
 
@@ -221,15 +217,11 @@ def run_oxe(src: str | Path, store: str | Path, opt: OxeOptions) -> dict:
               "skipped": [s for r in results for s in r.skipped]}
     report["episodes_per_second"] = round(report["episodes"] / seconds, 2) if seconds else None
     report["frames_per_second"] = round(report["frames"] / seconds, 1) if seconds else None
-    report["store_episodes"] = {n: read_info(store / n)["total_episodes"] for n in names
-                                if (store / n / "meta" / "info.json").exists()}
-    if opt.cache:
-        for n in names:
-            if (store / n / "meta" / "info.json").exists():
-                build_cache(store / n, progress=opt.progress)
-    path = store / ".reports" / f"convert-oxe-{time.strftime('%Y%m%d-%H%M%S')}.json"
-    path.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write_json(path, report)
+    written = [n for n in names if (store / n / INFO_PATH).exists()]
+    report["store_episodes"] = {n: read_info(store / n)["total_episodes"] for n in written}
+    if opt.cache and written:
+        build_store_cache(store, written, progress=opt.progress)
+    path = write_report(store, "oxe", report)
     report["report_path"] = str(path)
     print(f"{report['episodes']} episodes, {report['frames']} frames in {seconds:.1f}s "
           f"({report['episodes_per_second']} episodes/s, {report['frames_per_second']} frames/s); "

@@ -9,6 +9,7 @@ from converters.oxe.registry import Registry
 from converters.oxe.rlds import RldsDataset
 from converters.ray_pool import maybe_die, run_on_ray
 from lola_data.store import DatasetWriter
+from lola_data.store.seal import seal
 
 
 def _shard_task(job: ShardJob, registry_path: str | None, store: str, skip_bad: bool) -> ShardResult:
@@ -32,6 +33,5 @@ def run_jobs_on_ray(jobs: list[ShardJob], registry: Registry, store: Path, opt: 
     run_on_ray(_shard_task, [(j, registry_path, str(store), opt.skip_bad) for j in jobs], address=opt.ray_address,
                workers=opt.workers, on_result=collect)
     for name in sorted({j.recipe for j in jobs}):  # one seal per dataset, in source-key order
-        rlds = RldsDataset(next(j.source for j in jobs if j.recipe == name))
-        DatasetWriter(store, name, schema_for(registry.get(name), rlds)).close()
+        seal(store, name, schema_for(registry.get(name), RldsDataset(next(j.source for j in jobs if j.recipe == name))))
     return results

@@ -103,8 +103,3 @@ class RldsDataset:
             return self.features.deserialize_example_np(payload)
         except Exception as exc:  # a protobuf or feature mismatch: name the record and the keys
             raise DecodeError(shard.path, record, f"does not match features.json ({self._diagnose(payload, exc)})") from exc
-
-    def episodes(self, shard: Shard) -> Iterator[tuple[int, dict[str, Any]]]:
-        """(record index, decoded episode) for every record of a shard."""
-        for n, payload in self.records(shard):
-            yield n, self.decode(shard, n, payload)

@@ -82,7 +82,7 @@ def _vector_column(reader: DatasetReader, key: str) -> int:
 
 def _write(reader: DatasetReader, tmp: Path, opt: layout.CacheOptions, progress: bool) -> dict:
     frames, episodes = reader.num_frames, reader.num_episodes
-    rows = np.array([[reader.episode(e).from_index, reader.episode(e).length] for e in range(episodes)], np.int64)
+    rows = np.array([(ep.from_index, ep.length) for ep in map(reader.episode, range(episodes))], np.int64)
     np.save(tmp / "episodes.npy", rows)
     cams = {layout.camera_name(f.key): f.key for f in reader.features.user if f.is_visual}
     writers: dict[tuple[str, int], _RawWriter | _JpegWriter] = {}

@@ -18,10 +18,6 @@ from lola_data.mixture.schedule import Rows
 from lola_data.mixture.spec import SampleSpec
 from lola_data.stream.source import DatasetSource
 
-TENSOR_KEYS = ("images", "image_mask", "history", "history_mask", "history_dt", "state", "state_mask", "actions",
-               "action_mask", "dataset_index", "episode_index", "frame_index", "global_index")
-
-
 def _empty(shape: tuple, dtype: torch.dtype, shared: bool) -> torch.Tensor:
     if not shared:
         return torch.empty(shape, dtype=dtype)
@@ -56,7 +52,7 @@ class Assembler:
 
     def batch(self, rows: Rows, shared: bool = False) -> dict:
         out = self.allocate(len(rows), shared)
-        views = {k: out[k].numpy() for k in TENSOR_KEYS}
+        views = {k: t.numpy() for k, t in out.items()}
         out["instruction"], out["dataset"] = [], []
         for b in range(len(rows)):
             src = self.sources[int(rows.dataset[b])]

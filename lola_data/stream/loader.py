@@ -47,6 +47,12 @@ class StreamPlan:
             self._assembler = Assembler(sources, self.spec.sample)
         return self._assembler
 
+    def per_rank(self, world_size: int) -> int:
+        """This plan's device batch on each of `world_size` ranks."""
+        if self.global_batch % world_size:
+            raise LolaDataError(f"global batch {self.global_batch} does not divide by world size {world_size}")
+        return self.global_batch // world_size
+
     def identity(self) -> dict:
         return {"seed": self.seed, "spec": self.spec.fingerprint, "global_batch_size": self.global_batch,
                 "datasets": [m.store_name for m in self.mixture.present]}
@@ -62,8 +68,6 @@ class LolaStream(IterableDataset):
 
     def __init__(self, plan: StreamPlan, rank: int = 0, world_size: int = 1, start_step: int = 0,
                  steps: int | None = None):
-        if plan.global_batch % world_size:
-            raise LolaDataError(f"global batch {plan.global_batch} does not divide by world size {world_size}")
         self.plan, self.rank, self.world_size = plan, rank, world_size
         self.start_step, self.steps = start_step, steps
 
@@ -89,14 +93,11 @@ def _dist_defaults(rank: int | None, world_size: int | None) -> tuple[int, int]:
 class LolaDataLoader:
     def __init__(self, plan: StreamPlan, rank: int, world_size: int, num_workers: int = 0, start_step: int = 0,
                  steps: int | None = None, pin_memory: bool = False, prefetch_factor: int = 2):
+        self.batch_size = plan.per_rank(world_size)
         self.plan, self.rank, self.world_size = plan, rank, world_size
         self.num_workers, self.pin_memory, self.prefetch_factor = num_workers, pin_memory, prefetch_factor
         self.step = start_step  # the next step this loader delivers
         self.end = None if steps is None else start_step + steps
-
-    @property
-    def batch_size(self) -> int:
-        return self.plan.global_batch // self.world_size
 
     def __iter__(self) -> Iterator[dict]:
         remaining = None if self.end is None else max(0, self.end - self.step)
@@ -126,6 +127,4 @@ def make_dataloader(store: str | Path, spec: MixtureSpec | str | Path, global_ba
     """The stream for one rank. Rank and world size default to torch.distributed (or RANK/WORLD_SIZE)."""
     rank, world_size = _dist_defaults(rank, world_size)
     plan = StreamPlan(store, spec, global_batch_size, seed, allow_missing)
-    if plan.global_batch % world_size:
-        raise LolaDataError(f"global batch {plan.global_batch} does not divide by world size {world_size}")
     return LolaDataLoader(plan, rank, world_size, num_workers, start_step, steps, pin_memory)

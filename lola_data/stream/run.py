@@ -13,7 +13,6 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 from tqdm import tqdm
 
-from lola_data.errors import LolaDataError
 from lola_data.mixture.schedule import Rows
 from lola_data.store.atomic import atomic_write, atomic_write_json
 from lola_data.stream.loader import LolaDataLoader, StreamPlan
@@ -54,9 +53,7 @@ def run_mix(spec: str | Path, store: str | Path, opt: MixOptions) -> dict:
     plan = StreamPlan(store, spec, opt.batch_size, opt.seed, opt.allow_missing)
     if plan.mixture.warning:
         print(f"lola-data: warning: {plan.mixture.warning}", file=sys.stderr)
-    if plan.global_batch % opt.world_size:
-        raise LolaDataError(f"global batch {plan.global_batch} does not divide by world size {opt.world_size}")
-    per_step = plan.global_batch // opt.world_size
+    per_step = plan.per_rank(opt.world_size)
     steps = -(-opt.samples // per_step)
     present = plan.mixture.present
     spec_index = {plan.spec.datasets.index(m.entry): k for k, m in enumerate(present)}

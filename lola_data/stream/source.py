@@ -3,7 +3,6 @@ assembler needs per dataset, precomputed once (view slots, history offsets, norm
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -21,9 +20,7 @@ def timebase_fps(root: Path, fps: int) -> float:
     """The true frame rate: `lola/source.json` records it where the source's nominal rate is not
     an integer (DobbE, 3.75 Hz, is stored at fps 4 with every frame kept)."""
     path = root / layout.SOURCE_PATH
-    if path.exists():
-        return float(json.loads(path.read_text()).get("true_fps", fps))
-    return float(fps)
+    return float(md.read_json(path).get("true_fps", fps)) if path.exists() else float(fps)
 
 
 def history_offsets(frames: int, spacing_s: float, rate: float) -> tuple[np.ndarray, np.ndarray]:
@@ -38,7 +35,7 @@ class DatasetSource:
         self.name, self.index, self.root = member.entry.name, index, root
         info = md.read_info(root)
         self.cache = SampleCache(root)
-        where = f"{root}"
+        where = str(root)
         built = self.cache.options
         if built["resize"] != sample.resize:
             raise StoreError(f"{where}: cache was built with resize {built['resize']!r}, the spec asks for "

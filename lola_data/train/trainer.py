@@ -18,6 +18,7 @@ import math
 import os
 import time
 from collections import Counter
+from contextlib import nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -186,7 +187,7 @@ def train(cfg: TrainConfig, store: str | Path, spec: str | Path, out: str | Path
             noise, t = draw_noise(mb["global_index"].cpu(), cfg.seed, step, cfg.model.action.horizon,
                                   cfg.model.action.dim)
             sync = getattr(model, "no_sync", None) if i < len(chunks) - 1 else None
-            with (sync() if sync else _null()), (autocast or _null()):
+            with (sync() if sync else nullcontext()), (autocast or nullcontext()):
                 err, _ = model(mb, noise.to(device), t.to(device))
                 loss = err * world / n_real.clamp(min=1)
             loss.backward()
@@ -211,14 +212,6 @@ def train(cfg: TrainConfig, store: str | Path, spec: str | Path, out: str | Path
                                                         "dataset_counts": result.dataset_counts}, indent=1))
         plot_losses(losses, out / "loss.png", cfg)
     return result
-
-
-class _null:
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *a):
-        return False
 
 
 def plot_losses(losses: list[float], path: Path, cfg: TrainConfig) -> None:
