@@ -113,3 +113,17 @@ def test_lola_10b_builds_on_the_meta_device_at_about_10b_parameters():
     assert 7.5e9 < report["vlm"] < 9.0e9  # Qwen2.5-VL-7B with its vision tower: ~8.3B
     assert report["state_transformer"] > 2e8 and report["action_expert"] > 4e8
     assert 9e9 < report["total"] < 11e9, report
+
+
+def test_a_damaged_checkpoint_is_a_one_line_error(data, tmp_path, capsys):
+    from lola_data.cli import main
+
+    store, spec, _ = data
+    (tmp_path / "run").mkdir()
+    (tmp_path / "run" / "checkpoint.pt").write_bytes(b"not a checkpoint")
+    cfg = tmp_path / "tiny.yaml"
+    cfg.write_text("model:\n  state_dim: 6\n  action: {horizon: 8, dim: 4}\nglobal_batch: 8\n")
+    assert main(["train", "--config", str(cfg), "--store", str(store), "--spec", str(spec), "--out",
+                 str(tmp_path / "run"), "--steps", "1"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert err.startswith("lola-data: error: ") and "checkpoint.pt: not a readable checkpoint" in err

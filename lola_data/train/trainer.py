@@ -126,7 +126,11 @@ def save_checkpoint(path: Path, model: nn.Module, opt, step: int, loader_state: 
 def load_checkpoint(path: Path, model: nn.Module, opt) -> dict:
     from torch.distributed.checkpoint.state_dict import set_model_state_dict, set_optimizer_state_dict
 
-    ckpt = torch.load(path, map_location="cpu", weights_only=False)
+    try:
+        ckpt = torch.load(path, map_location="cpu", weights_only=False)
+    except Exception as exc:  # pickle and zip errors of a damaged file come in many types
+        raise LolaDataError(f"{path}: not a readable checkpoint ({type(exc).__name__}); remove it or pass "
+                            f"--fresh") from exc
     set_model_state_dict(model, ckpt["model"], options=_full())
     # parameters that never got a gradient (the last VLM layer's outputs feed nothing) have no
     # optimizer state in the checkpoint, exactly as in the run that wrote it
