@@ -11,6 +11,7 @@ thread; read times are per call, averaged.
 
 from __future__ import annotations
 
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -22,7 +23,13 @@ from lola_data import synthetic
 from lola_data.cache.resize import fit
 from lola_data.store.video import VideoEncoding, encode_segment
 
-BRIDGE = Path(__file__).resolve().parents[2] / "shared" / "fixtures" / "rlds" / "bridge_dataset" / "1.0.0"
+sys.path.insert(0, str(Path(__file__).parents[1] / "tests"))
+from shared_fixtures import shared_fixtures  # noqa: E402
+
+try:
+    BRIDGE = shared_fixtures() / "rlds" / "bridge_dataset" / "1.0.0"
+except FileNotFoundError:
+    BRIDGE = None  # the real frames are optional here
 cv2.setNumThreads(1)
 
 
@@ -31,7 +38,7 @@ def frame_sets() -> dict[str, np.ndarray]:
     clean = cols["observation.images.primary"]
     noise = np.random.default_rng(0).integers(0, 20, clean.shape, dtype=np.uint8)
     sets = {"synthetic": clean, "synthetic + noise": cv2.add(clean, noise)}
-    if BRIDGE.exists():
+    if BRIDGE is not None and BRIDGE.exists():
         import tensorflow_datasets as tfds
 
         from converters.oxe.tfrecord import read_records

@@ -18,7 +18,10 @@ import sys
 import time
 from pathlib import Path
 
-BRIDGE = Path(__file__).resolve().parents[2] / "shared" / "fixtures" / "rlds" / "bridge_dataset" / "1.0.0"
+sys.path.insert(0, str(Path(__file__).parents[1] / "tests"))
+from shared_fixtures import FIXTURES  # noqa: E402
+
+BRIDGE = FIXTURES / "rlds" / "bridge_dataset" / "1.0.0"
 
 
 def tenfold(out: Path) -> Path:

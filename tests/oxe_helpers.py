@@ -10,8 +10,9 @@ import numpy as np
 
 from converters.oxe.registry import Registry
 from converters.oxe.rlds_writer import fake_episode, load_features, write_rlds
+from shared_fixtures import FIXTURES
 
-SHARED = Path(__file__).resolve().parents[2] / "shared" / "fixtures"
+SHARED = FIXTURES
 BRIDGE = SHARED / "rlds" / "bridge_dataset" / "1.0.0"
 SPECS = SHARED / "oxe-specs"
 SPEC_STEM = {"bridge_dataset": "bridge"}  # registry name -> spec file, where they differ
