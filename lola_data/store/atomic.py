@@ -5,6 +5,8 @@
   reader sees the old snapshot or the new one and nothing in between. Where the kernel or
   filesystem lacks it we fall back to two renames and `recover_swap` finishes the job on the
   next open.
+- `remove_tree`: delete a folder so that it is whole or gone from its name at every instant
+  (renamed to a `.trash-` name first); `clear_trash` finishes what a killed run left.
 - `FileLock`: an advisory `flock` that serializes sealers across processes (and Ray workers on
   one host); the kernel drops it when a holder dies, even by SIGKILL.
 """
@@ -19,6 +21,9 @@ import os
 import shutil
 from pathlib import Path
 from typing import Any
+from uuid import uuid4
+
+from lola_data.store.crash_points import crash_point
 
 _AT_FDCWD = -100
 _RENAME_EXCHANGE = 2
@@ -66,6 +71,34 @@ def fsync_tree(root: Path) -> None:
         fsync_dir(Path(dirpath))
 
 
+TRASH_PREFIX = ".trash-"
+
+
+def remove_tree(path: Path) -> None:
+    """Delete a folder; a crash at any instant leaves it complete under its name or not there.
+
+    `shutil.rmtree` alone deletes file by file, so a kill can leave a half-deleted folder under
+    its real name (a staged episode without its manifest). Renaming is one step; what a kill
+    leaves under the trash name is cleared by `clear_trash`.
+    """
+    if not path.exists():
+        return
+    trash = path.with_name(f"{TRASH_PREFIX}{path.name}-{uuid4().hex[:8]}")
+    os.rename(path, trash)
+    crash_point("remove_tree.renamed")
+    shutil.rmtree(trash)
+
+
+def clear_trash(folder: Path) -> int:
+    """Finish the removals that killed runs left in `folder`; returns how many."""
+    if not folder.is_dir():
+        return 0
+    leftovers = [p for p in folder.iterdir() if p.name.startswith(TRASH_PREFIX)]
+    for p in leftovers:
+        shutil.rmtree(p, ignore_errors=True)
+    return len(leftovers)
+
+
 def _renameat2_exchange(a: Path, b: Path) -> bool:
     try:
         libc = ctypes.CDLL(None, use_errno=True)
@@ -101,7 +134,7 @@ def recover_swap(new: Path, current: Path) -> None:
         else:
             os.rename(old, current)
     if old.exists():
-        shutil.rmtree(old)
+        remove_tree(old)
 
 
 class FileLock:

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -31,7 +30,8 @@ import pyarrow.parquet as pq
 from lola_data.store import layout
 from lola_data.store import metadata as md
 from lola_data.store import stats as st
-from lola_data.store.atomic import FileLock, exchange_dirs, fsync_tree, recover_swap
+from lola_data.store.atomic import FileLock, clear_trash, exchange_dirs, fsync_tree, recover_swap, remove_tree
+from lola_data.store.crash_points import crash_point
 from lola_data.store.features import FeatureSet
 from lola_data.store.staging import StagedEpisode, list_staged, remove_dead_temporaries
 from lola_data.store.video import VideoEncoding, concat_segments, stream_facts
@@ -259,16 +259,18 @@ def seal(store: Path, name: str, schema: DatasetSchema) -> int:
     current = store / name
     nxt = layout.next_snapshot_dir(store, name)
     with FileLock(stage / ".lock"):
+        crash_point("seal.locked")
         recover_swap(nxt, current)
-        if nxt.exists():
-            shutil.rmtree(nxt)  # a seal that died before its exchange
+        clear_trash(store)
+        clear_trash(stage / "episodes")
+        remove_tree(nxt)  # a seal that died before its exchange
         remove_dead_temporaries(stage)
         snap = _Snapshot.read(current, schema)
-        staged = list_staged(stage)
+        staged = list_staged(stage, clear_incomplete=True)
         fresh = [e for e in staged if e.key not in snap.sealed_keys]
         for e in staged:
             if e.key in snap.sealed_keys:
-                shutil.rmtree(e.path)  # sealed by a run that died before cleaning up
+                remove_tree(e.path)  # sealed by a run that died before cleaning up
         if not fresh:
             return 0
         schema.features.check_same(snap.features, str(current))
@@ -278,8 +280,11 @@ def seal(store: Path, name: str, schema: DatasetSchema) -> int:
             nxt.mkdir(parents=True)
         _write_new_files(nxt, snap, schema, fresh)
         fsync_tree(nxt)
+        crash_point("seal.before_exchange")
         exchange_dirs(nxt, current)
-        shutil.rmtree(nxt, ignore_errors=True)  # now the previous snapshot
+        crash_point("seal.exchanged")
+        remove_tree(nxt)  # now the previous snapshot
         for e in fresh:
-            shutil.rmtree(e.path)
+            remove_tree(e.path)
+            crash_point("seal.cleanup")
         return len(fresh)

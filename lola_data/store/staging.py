@@ -27,7 +27,8 @@ import pyarrow.parquet as pq
 
 from lola_data.errors import StoreError
 from lola_data.store import stats as st
-from lola_data.store.atomic import fsync_dir, fsync_tree
+from lola_data.store.atomic import fsync_dir, fsync_tree, remove_tree
+from lola_data.store.crash_points import crash_point
 from lola_data.store.features import FeatureSet
 from lola_data.store.video import VideoEncoding, encode_segment
 
@@ -133,6 +134,7 @@ def stage_episode(root: Path, key: str, features: FeatureSet, columns: dict[str,
         fsync_tree(tmp)
         try:
             os.rename(tmp, final)  # the commit point of this episode
+            crash_point("stage.committed")
         except OSError:
             shutil.rmtree(tmp)  # another process staged the same key first
             return None
@@ -146,12 +148,25 @@ def stage_episode(root: Path, key: str, features: FeatureSet, columns: dict[str,
     return StagedEpisode(final, key, manifest["length"], manifest["tasks"], nbytes)
 
 
-def list_staged(root: Path) -> list[StagedEpisode]:
-    """Committed staged episodes, sorted by key (temporary folders of live or dead writers skipped)."""
+def list_staged(root: Path, *, clear_incomplete: bool = False) -> list[StagedEpisode]:
+    """Committed staged episodes, sorted by key (temporary folders of live or dead writers skipped).
+
+    A staged folder is renamed into place complete, so one without its manifest is being removed
+    by a seal right now, or was half-deleted by a version that removed file by file. Such folders
+    are skipped; under the seal lock (`clear_incomplete`) they are removed.
+    """
     episodes = root / "episodes"
     if not episodes.is_dir():
         return []
-    found = [StagedEpisode.load(p) for p in episodes.iterdir() if p.name.startswith("ep-")]
+    found = []
+    for p in episodes.iterdir():
+        if not p.name.startswith("ep-"):
+            continue
+        try:
+            found.append(StagedEpisode.load(p))
+        except FileNotFoundError:
+            if clear_incomplete:
+                remove_tree(p)
     return sorted(found, key=lambda e: e.key)
 
 
