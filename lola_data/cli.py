@@ -18,8 +18,8 @@ def _inspect(args: argparse.Namespace) -> None:
 def _validate(args: argparse.Namespace) -> None:
     from lola_data.store.validate import validate_store
 
-    for name, s in validate_store(Path(args.store)).items():
-        print(f"ok  {name}: {s['episodes']} episodes, {s['frames']} frames, {s['tasks']} tasks")
+    for name, s in validate_store(Path(args.store), deep=args.deep).items():
+        print(f"ok  {name}: {s['episodes']} episodes, {s['frames']} frames, {s['tasks']} tasks, cache {s['cache']}")
 
 
 def _demo(args: argparse.Namespace) -> None:
@@ -287,6 +287,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("validate", help="check every invariant of every dataset in a store")
     s.add_argument("store")
+    s.add_argument("--deep", action="store_true", help="decode every frame of the sampling cache (default: a spread)")
     s.set_defaults(func=_validate)
 
     s = sub.add_parser("demo", help="run the whole pipeline on generated data")

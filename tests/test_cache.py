@@ -79,7 +79,7 @@ def test_a_seal_makes_the_cache_stale_and_a_rebuild_fixes_it(dataset):
     with DatasetWriter(root.parent, "ds", schema) as w:
         cols, tasks = small_episode(schema.features, 0, 3, 6)
         w.add_episode(episode_key(3), cols, tasks)
-    with pytest.raises(StoreError, match="older snapshot.*cache build"):
+    with pytest.raises(StoreError, match="stale sampling cache: .* since it was built; run .lola-data cache build"):
         SampleCache(root)
     assert build_cache(root, progress=False)["frames"] == 34
     assert SampleCache(root).episodes.shape == (4, 2)

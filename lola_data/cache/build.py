@@ -20,11 +20,14 @@ import cv2
 import numpy as np
 from tqdm import tqdm
 
-from lola_data.cache import layout
+from lola_data.cache import freshness, layout
+from lola_data.cache.check import damage
 from lola_data.cache.resize import POLICIES as RESIZE_POLICIES
 from lola_data.cache.resize import fit
 from lola_data.errors import StoreError
 from lola_data.store import layout as store_layout
+from lola_data.store import metadata as md
+from lola_data.store import stats as st
 from lola_data.store.atomic import FileLock, atomic_write_json, exchange_dirs, fsync_tree
 from lola_data.store.reader import DatasetReader, Store
 
@@ -131,6 +134,12 @@ def _write(reader: DatasetReader, tmp: Path, opt: layout.CacheOptions, progress:
             "action_names": names["action"], "frames": frames, "episodes": episodes}
 
 
+def _normalization_stats(root: Path) -> dict:
+    """The stats the stream normalizes with, frozen with the arrays they describe."""
+    stats = md.read_stats(root)
+    return st.to_json({k: stats[k] for k in ("observation.state", "action") if k in stats})
+
+
 def _check(opt: layout.CacheOptions) -> None:
     for what, f in (("image", opt.image_format), ("history", opt.history_format)):
         if f not in layout.FORMATS:
@@ -152,11 +161,12 @@ def build_cache(dataset_root: str | Path, options: layout.CacheOptions | None = 
     lock_dir.mkdir(parents=True, exist_ok=True)
     with FileLock(lock_dir / ".lock"):  # no seal may swap the dataset while its cache is built
         final = layout.cache_dir(root)
-        wanted = {"version": layout.VERSION, "fingerprint": layout.fingerprint(root), "options": opt.to_json()}
+        sources = freshness.identity(root)
+        wanted = {"version": layout.VERSION, "sources": sources, "options": opt.to_json()}
         current = final / layout.MANIFEST
         if current.exists() and not force:
             old = json.loads(current.read_text())
-            if all(old.get(k) == v for k, v in wanted.items()):
+            if all(old.get(k) == v for k, v in wanted.items()) and not damage(root, old):
                 return old
         for old_tmp in final.parent.glob(".cache-tmp-*"):
             shutil.rmtree(old_tmp)  # an interrupted build
@@ -168,6 +178,10 @@ def build_cache(dataset_root: str | Path, options: layout.CacheOptions | None = 
             manifest = wanted | _write(reader, tmp, opt, progress)
         finally:
             reader.close()
+        change = freshness.first_change(sources, freshness.identity(root))
+        if change:
+            raise StoreError(f"{root}: {change} while its cache was being built; run the build again")
+        manifest["stats"] = _normalization_stats(root)
         manifest["build_seconds"] = round(time.perf_counter() - t0, 3)
         manifest["bytes"] = {p.name: p.stat().st_size for p in sorted(tmp.iterdir())}
         atomic_write_json(tmp / layout.MANIFEST, manifest)

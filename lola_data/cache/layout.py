@@ -1,7 +1,8 @@
 """Where the sampling cache lives and how it is told apart from a stale one.
 
 `STORE/<name>/lola/cache/`:
-  manifest.json            what was built, from which snapshot of the dataset, and how
+  manifest.json            what was built, how, from which files (cache/freshness.py), and
+                           the normalization stats of state and action as they were then
   episodes.npy             int64 [E, 2]: first global frame row and length of each episode
   state.npy, action.npy    float32 [F, D] (raw, unnormalized), F = frames of the dataset
   task_index.npy           int32 [F]
@@ -11,8 +12,6 @@
 
 from __future__ import annotations
 
-import hashlib
-import os
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -20,7 +19,7 @@ from lola_data.store import layout as store_layout
 
 CACHE_DIR = f"{store_layout.SIDECAR_DIR}/cache"
 MANIFEST = "manifest.json"
-VERSION = 2  # bumped whenever the files or manifest change
+VERSION = 3  # bumped whenever the files or manifest change
 FORMATS = ("raw", "jpeg")
 
 
@@ -67,11 +66,12 @@ def camera_name(feature_key: str) -> str:
     return feature_key[len(prefix):] if feature_key.startswith(prefix) else feature_key
 
 
-def fingerprint(dataset_root: Path) -> str:
-    """Identifies one sealed snapshot: every seal adds an episodes file and rewrites info.json."""
-    h = hashlib.sha1()
-    info = dataset_root / store_layout.INFO_PATH
-    h.update(info.read_bytes())
-    for p in sorted((dataset_root / "meta" / "episodes").glob("*/*.parquet")):
-        h.update(f"{p.relative_to(dataset_root)}:{os.path.getsize(p)}".encode())
-    return h.hexdigest()[:16]
+def rebuild_command(dataset_root: Path, options: dict | None = None) -> str:
+    """The `cache build` command that rebuilds this dataset's cache with the options it had."""
+    parts = ["lola-data cache build", str(dataset_root.parent), "--datasets", dataset_root.name, "--force"]
+    default = CacheOptions().to_json()
+    for key, value in (options or {}).items():
+        if key in default and value != default[key]:
+            flag = "--" + key.replace("_", "-")
+            parts += [flag, ",".join(value) if isinstance(value, list) else str(value)]
+    return " ".join(parts)

@@ -14,8 +14,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from lola_data.cache import layout
+from lola_data.cache import freshness, layout
 from lola_data.errors import StoreError
+from lola_data.store import stats as st
 
 cv2.setNumThreads(1)  # one decode per call; parallelism comes from DataLoader workers
 
@@ -25,14 +26,19 @@ class SampleCache:
         self.root = Path(dataset_root)
         self.dir = layout.cache_dir(self.root)
         path = self.dir / layout.MANIFEST
-        hint = f"run `lola-data cache build {self.root.parent}`"
         if not path.exists():
-            raise StoreError(f"{self.root}: no sampling cache; {hint}")
+            raise StoreError(f"{self.root}: no sampling cache; run `{layout.rebuild_command(self.root)}`")
         self.manifest = json.loads(path.read_text())
+        self.rebuild = layout.rebuild_command(self.root, self.manifest.get("options"))
         if self.manifest.get("version") != layout.VERSION:
-            raise StoreError(f"{self.dir}: cache version {self.manifest.get('version')} is not {layout.VERSION}; {hint}")
-        if check_fresh and self.manifest["fingerprint"] != layout.fingerprint(self.root):
-            raise StoreError(f"{self.dir}: the cache describes an older snapshot of the dataset; {hint}")
+            raise StoreError(f"{self.dir}: cache version {self.manifest.get('version')} is not {layout.VERSION}; "
+                             f"run `{self.rebuild}`")
+        if check_fresh:
+            change = freshness.first_change(self.manifest["sources"], freshness.identity(self.root))
+            if change:
+                raise StoreError(f"{self.dir}: stale sampling cache: {change} since it was built; "
+                                 f"run `{self.rebuild}`")
+        self.stats = st.from_json(self.manifest["stats"])
         self.episodes = np.load(self.dir / "episodes.npy")
         self.options = self.manifest["options"]
         self.cameras = list(self.manifest["cameras"])
@@ -79,9 +85,11 @@ class SampleCache:
         unique, where = np.unique(rows, return_inverse=True)
         for u, row in enumerate(unique):
             start, end = int(offsets[row]), int(offsets[row + 1])
-            img = cv2.imdecode(np.frombuffer(os.pread(fd, end - start, start), np.uint8), cv2.IMREAD_COLOR_RGB)
+            buf = os.pread(fd, end - start, start)
+            img = cv2.imdecode(np.frombuffer(buf, np.uint8), cv2.IMREAD_COLOR_RGB) if len(buf) == end - start else None
             if img is None or img.shape[:2] != (size, size):
-                raise StoreError(f"{layout.jpeg_paths(self.dir, camera, size)[0]}: frame row {row} is corrupt")
+                raise StoreError(f"{layout.jpeg_paths(self.dir, camera, size)[0]}: frame row {row} is damaged; "
+                                 f"run `{self.rebuild}`")
             for k in np.nonzero(where == u)[0]:
                 out[k] = img.transpose(2, 0, 1)
 
@@ -89,7 +97,12 @@ class SampleCache:
         key = (camera, size)
         if key not in self._jpeg:
             blob, idx = layout.jpeg_paths(self.dir, camera, size)
-            self._jpeg[key] = (os.open(blob, os.O_RDONLY), np.load(idx, mmap_mode="r"))
+            fd, offsets = os.open(blob, os.O_RDONLY), np.load(idx, mmap_mode="r")
+            if os.fstat(fd).st_size != offsets[-1]:  # truncated or appended to since the build
+                os.close(fd)
+                raise StoreError(f"{blob}: {os.path.getsize(blob)} bytes, its offset table says {int(offsets[-1])}; "
+                                 f"run `{self.rebuild}`")
+            self._jpeg[key] = (fd, offsets)
         return self._jpeg[key]
 
     def close(self) -> None:

@@ -174,8 +174,19 @@ def _check_stats(root: Path, features: FeatureSet) -> None:
                 _fail(path, f"feature {f.key!r}, stat {s!r} has shape {list(value.shape)}, expected [3, 1, 1]")
 
 
-def validate_dataset(root: Path) -> dict:
-    """Raise ValidationError naming the first violated invariant; return a small summary."""
+def _check_cache(root: Path, deep: bool) -> str:
+    from lola_data.cache.check import cache_state  # the cache is built on the store, not part of it
+
+    state, problem = cache_state(root, deep=deep)
+    if problem:
+        _fail(root / "lola" / "cache", problem)
+    return state
+
+
+def validate_dataset(root: Path, *, deep: bool = False) -> dict:
+    """Raise ValidationError naming the first violated invariant; return a small summary.
+
+    The sampling cache, where there is one, must be fresh and undamaged (`deep` decodes every frame)."""
     try:
         info, features = _check_info(root)
         tasks = md.read_tasks(root)
@@ -185,18 +196,19 @@ def validate_dataset(root: Path) -> dict:
         _check_data(root, info, features, eps, len(tasks))
         _check_videos(root, info, features, eps)
         _check_stats(root, features)
+        cache = _check_cache(root, deep)
     except ValidationError:
         raise
     except StoreError as exc:
         raise ValidationError(str(exc)) from exc
-    return {"episodes": info["total_episodes"], "frames": info["total_frames"], "tasks": len(tasks)}
+    return {"episodes": info["total_episodes"], "frames": info["total_frames"], "tasks": len(tasks), "cache": cache}
 
 
-def validate_store(root: Path) -> dict[str, dict]:
+def validate_store(root: Path, *, deep: bool = False) -> dict[str, dict]:
     from lola_data.store.reader import Store
 
     store = Store(root)
     names = store.dataset_names()
     if not names:
         raise ValidationError(f"{root}: no datasets (no */meta/info.json)")
-    return {name: validate_dataset(root / name) for name in names}
+    return {name: validate_dataset(root / name, deep=deep) for name in names}

@@ -48,7 +48,7 @@ class DatasetSource:
         self.history_back, self.history_dt = history_offsets(sample.history_frames, spacing,
                                                              timebase_fps(root, info["fps"]))
         self.horizon = member.entry.action_horizon or sample.action_horizon
-        stats = md.read_stats(root)
+        stats = self.cache.stats  # frozen with the cached arrays; the cache is stale if stats.json changed
         self.state_norm = self._normalizer(stats, "observation.state", sample.state_width, sample, where)
         self.action_norm = self._normalizer(stats, "action", sample.action_width, sample, where)
         self.tasks = md.read_tasks(root)

@@ -1,0 +1,82 @@
+"""Damage to a sampling cache's own files: missing or resized files, broken JPEG offset tables,
+frames that no longer decode. Freshness (is the cache still what the dataset says?) is
+`freshness.py`; this is whether the cache's bytes are still what its build wrote.
+
+The quick check reads every file's size and offset table and decodes a spread of frames per
+JPEG stream; `deep` decodes every frame.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from lola_data.cache import freshness, layout
+
+QUICK_DECODES = 16  # frames decoded per JPEG stream by the quick check, spread evenly
+
+
+def _jpeg_damage(cache: Path, camera: str, size: int, frames: int, deep: bool) -> str | None:
+    blob, idx = layout.jpeg_paths(cache, camera, size)
+    offsets = np.load(idx)
+    if offsets.shape != (frames + 1,) or offsets[0] != 0 or np.any(np.diff(offsets) <= 0):
+        return f"{idx.name}: the offset table does not describe {frames} frames"
+    if offsets[-1] != os.path.getsize(blob):
+        return f"{blob.name}: {os.path.getsize(blob)} bytes, its offset table says {int(offsets[-1])}"
+    rows = np.arange(frames) if deep else np.unique(np.linspace(0, frames - 1, QUICK_DECODES).astype(np.int64))
+    with open(blob, "rb") as fh:
+        for row in rows:
+            fh.seek(int(offsets[row]))
+            buf = np.frombuffer(fh.read(int(offsets[row + 1] - offsets[row])), np.uint8)
+            img = cv2.imdecode(buf, cv2.IMREAD_COLOR_RGB)
+            if img is None or img.shape[:2] != (size, size):
+                return f"{blob.name}: frame row {int(row)} does not decode to {size}x{size}"
+    return None
+
+
+def damage(dataset_root: Path, manifest: dict, *, deep: bool = False) -> list[str]:
+    """What is wrong with the cache files of one dataset (empty when nothing is)."""
+    cache = layout.cache_dir(dataset_root)
+    problems = []
+    for name, size in manifest.get("bytes", {}).items():
+        path = cache / name
+        if not path.exists():
+            problems.append(f"{name} is missing")
+        elif path.stat().st_size != size:
+            problems.append(f"{name}: {path.stat().st_size} bytes, the build wrote {size}")
+    if problems:
+        return problems
+    frames = int(manifest["frames"])
+    for camera, c in manifest["cameras"].items():
+        for size, fmt in c["renditions"].items():
+            if fmt == "jpeg":
+                problem = _jpeg_damage(cache, camera, int(size), frames, deep)
+            else:
+                shape = np.load(layout.raw_path(cache, camera, int(size)), mmap_mode="r").shape
+                problem = None if shape == (frames, 3, int(size), int(size)) else \
+                    f"{layout.raw_path(cache, camera, int(size)).name}: shape {shape}"
+            if problem:
+                problems.append(problem)
+    return problems
+
+
+def cache_state(dataset_root: Path, *, deep: bool = False) -> tuple[str, str | None]:
+    """("absent" | "fresh" | "stale" | "damaged", what is wrong and how to rebuild, or None)."""
+    path = layout.cache_dir(dataset_root) / layout.MANIFEST
+    if not path.exists():
+        return "absent", None
+    manifest = json.loads(path.read_text())
+    rebuild = f"run `{layout.rebuild_command(dataset_root, manifest.get('options'))}`"
+    if manifest.get("version") != layout.VERSION:
+        return "stale", f"cache version {manifest.get('version')} is not {layout.VERSION}; {rebuild}"
+    change = freshness.first_change(manifest["sources"], freshness.identity(dataset_root))
+    if change:
+        return "stale", f"stale sampling cache: {change} since it was built; {rebuild}"
+    problems = damage(dataset_root, manifest, deep=deep)
+    if problems:
+        return "damaged", f"damaged sampling cache: {'; '.join(problems[:3])}; {rebuild}"
+    return "fresh", None
