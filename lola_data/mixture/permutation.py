@@ -4,10 +4,13 @@
 n-sized array, so a dataset of 60M frames costs nothing to shuffle and a resume at any
 position is immediate. It is a 4-round Feistel network on the smallest even-bit domain that
 covers n, with cycle-walking to stay inside [0, n) (the construction behind
-`tf.random_index_shuffle`). Pure integer arithmetic: identical on every platform.
+`tf.random_index_shuffle`). Pure integer arithmetic and keys from a hash: identical on every
+platform and every numpy version.
 """
 
 from __future__ import annotations
+
+import hashlib
 
 import numpy as np
 
@@ -23,6 +26,13 @@ def _mix(x: np.ndarray) -> np.ndarray:
     return x ^ (x >> np.uint64(31))
 
 
+def round_keys(key: tuple[int, ...]) -> np.ndarray:
+    """The Feistel round keys of a key tuple: BLAKE2b of its decimal text, so they never depend
+    on a library's random stream (numpy promises no stream stability across versions)."""
+    digest = hashlib.blake2b(",".join(str(int(k)) for k in key).encode(), digest_size=8 * _ROUNDS).digest()
+    return np.frombuffer(digest, dtype="<u8").astype(np.uint64)
+
+
 class Permutation:
     def __init__(self, n: int, key: tuple[int, ...]):
         if n < 1:
@@ -30,7 +40,7 @@ class Permutation:
         self.n = n
         self.half = max(1, ((n - 1).bit_length() + 1) // 2)  # bits per Feistel half
         self._mask = np.uint64((1 << self.half) - 1)
-        self._keys = np.random.SeedSequence(list(key)).generate_state(_ROUNDS, np.uint64)
+        self._keys = round_keys(key)
 
     def _encrypt(self, x: np.ndarray) -> np.ndarray:
         h = np.uint64(self.half)

@@ -2,7 +2,7 @@
 
 Global batch `s` holds samples s*G .. s*G + G - 1. Its per-dataset counts come from the
 carry-over quota; the G slots are dealt to datasets in a seeded order (so every rank's slice
-is a mix); a dataset's m-th slot in the batch is its sample number `C_k(s) + m`, located by
+is a mix) by the project's own keyed permutation; a dataset's m-th slot in the batch is its sample number `C_k(s) + m`, located by
 `Anchors`. Ranks take contiguous slices of the global batch; DataLoader workers take whole
 steps round-robin. Any layout therefore reproduces the single-process sequence, and resuming
 needs only the step number.
@@ -17,7 +17,10 @@ from typing import Sequence
 import numpy as np
 
 from lola_data.mixture.anchors import Anchors
+from lola_data.mixture.permutation import Permutation
 from lola_data.mixture.quota import Quota
+
+_DEAL = 0x5107  # keys the per-batch slot deal apart from the anchor permutations
 
 
 @dataclass(frozen=True)
@@ -48,7 +51,7 @@ class Schedule:
         counts = self.quota.step_counts(step)
         before = self.quota.counts_before(step)
         labels = np.repeat(np.arange(len(counts)), counts)
-        labels = labels[np.random.default_rng([self.seed, step, 0x5107]).permutation(self.global_batch)]
+        labels = labels[Permutation(self.global_batch, (self.seed, step, _DEAL)).apply(np.arange(self.global_batch))]
         order = np.argsort(labels, kind="stable")
         first = np.concatenate([[0], np.cumsum(counts)[:-1]])
         nth = np.empty(self.global_batch, np.int64)

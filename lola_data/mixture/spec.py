@@ -28,7 +28,8 @@ class SampleSpec:
     views: tuple[str, ...] = ("primary", "secondary", "wrist")  # current-frame view slots, in order
     image_size: int = 224
     history_frames: int = 25
-    history_spacing_s: float = 0.1
+    history_spacing_s: float | None = 0.1  # seconds between history frames, or
+    history_spacing_frames: int | None = None  # frames between them (exactly one of the two is set)
     history_view: str = "primary"
     history_size: int = 112
     resize: str = "stretch"
@@ -44,11 +45,13 @@ class DatasetEntry:
     weight: float
     aliases: tuple[str, ...] = ()
     enabled: bool = True
-    views: dict[str, str] = field(default_factory=dict)  # view slot -> the dataset's camera name
+    views: dict[str, str | None] = field(default_factory=dict)  # view slot -> camera; None: none, on purpose
     history_spacing_s: float | None = None
+    history_spacing_frames: int | None = None
     action_horizon: int | None = None
     note: str | None = None
     line: int | None = None  # where the entry starts in the spec file
+    view_lines: dict[str, int] = field(default_factory=dict)  # view slot -> line of its mapping
 
 
 @dataclass(frozen=True)
@@ -61,6 +64,11 @@ class MixtureSpec:
     sample: SampleSpec
     datasets: tuple[DatasetEntry, ...]
     note: str | None = None
+    lines: dict = field(default_factory=dict, compare=False, repr=False)  # YAML path -> line, for errors
+
+    def line_of(self, *at) -> int | None:
+        """The line of a field, or of the nearest enclosing one that has a line."""
+        return next((self.lines[at[:i]] for i in range(len(at), -1, -1) if at[:i] in self.lines), None)
 
     @property
     def enabled(self) -> list[DatasetEntry]:
@@ -73,7 +81,8 @@ class MixtureSpec:
     @property
     def fingerprint(self) -> str:
         blob = {"name": self.name, "seed": self.seed, "weighting": self.weighting, "sample": asdict(self.sample),
-                "datasets": [{k: v for k, v in asdict(d).items() if k not in ("note", "line")} for d in self.datasets]}
+                "datasets": [{k: v for k, v in asdict(d).items() if k not in ("note", "line", "view_lines")}
+                             for d in self.datasets]}
         return hashlib.sha1(json.dumps(blob, sort_keys=True).encode()).hexdigest()[:16]
 
 
@@ -138,12 +147,15 @@ def _sample(r: _Reader) -> SampleSpec:
     r.only(["views", "image_size", "history", "resize", "action_horizon", "state_width", "action_width",
             "normalization"])
     h = r.sub("history")
-    h.only(["frames", "spacing_s", "view", "size"])
+    h.only(["frames", "spacing_s", "spacing", "view", "size"])
+    seconds, frames = _spacing(h, "spacing_s", "spacing")
+    if seconds is None and frames is None:
+        seconds = d.history_spacing_s
     return SampleSpec(
         views=tuple(r.get("views", list, list(d.views), _names)),
         image_size=r.get("image_size", int, d.image_size, _positive),
         history_frames=h.get("frames", int, d.history_frames, _positive),
-        history_spacing_s=h.get("spacing_s", float, d.history_spacing_s, _positive),
+        history_spacing_s=seconds, history_spacing_frames=frames,
         history_view=h.get("view", str, d.history_view),
         history_size=h.get("size", int, d.history_size, _positive),
         resize=r.get("resize", str, d.resize, _one_of(RESIZE_POLICIES)),
@@ -154,22 +166,39 @@ def _sample(r: _Reader) -> SampleSpec:
     )
 
 
+def _spacing(r: _Reader, seconds_key: str, mode_key: str) -> tuple[float | None, int | None]:
+    """History spacing as `<seconds_key>: 0.1` or `<mode_key>: {seconds: 0.1}` / `{frames: 1}`."""
+    seconds = r.get(seconds_key, float, None, _positive)
+    if mode_key not in r.value:
+        return seconds, None
+    if seconds is not None:
+        r.fail(r.at + (mode_key,), f"give {seconds_key} or {mode_key}, not both")
+    m = r.sub(mode_key)
+    m.only(["seconds", "frames"])
+    if len(m.value) != 1:
+        m.fail(m.at, "must give exactly one of seconds or frames")
+    return m.get("seconds", float, None, _positive), m.get("frames", int, None, _positive)
+
+
 def _dataset(r: _Reader, sample: SampleSpec) -> DatasetEntry:
-    r.only(["name", "weight", "aliases", "enabled", "views", "history_spacing_s", "action_horizon", "note"])
+    r.only(["name", "weight", "aliases", "enabled", "views", "history_spacing_s", "history_spacing",
+            "action_horizon", "note"])
     views = r.get("views", dict, {})
     for slot, cam in views.items():
         if slot not in sample.views and slot != sample.history_view:
             r.fail(r.at + ("views", slot), f"is not a view slot of the sample ({', '.join(sample.views)})")
-        if not isinstance(cam, str) or not cam:
-            r.fail(r.at + ("views", slot), f"must name a camera, got {cam!r}")
+        if cam is not None and (not isinstance(cam, str) or not cam):
+            r.fail(r.at + ("views", slot), f"must name a camera (or be null: no camera, on purpose), got {cam!r}")
+    seconds, frames = _spacing(r, "history_spacing_s", "history_spacing")
     horizon = r.get("action_horizon", int, None, _positive)
     if horizon is not None and horizon > sample.action_horizon:
         r.fail(r.at + ("action_horizon",), f"{horizon} exceeds the sample's action_horizon {sample.action_horizon}")
     return DatasetEntry(
         name=r.get("name", str), weight=r.get("weight", float, check=_positive),
         aliases=tuple(r.get("aliases", list, [], _names)), enabled=r.get("enabled", bool, True), views=dict(views),
-        history_spacing_s=r.get("history_spacing_s", float, None, _positive), action_horizon=horizon,
-        note=r.get("note", str, None), line=r.lines.get(r.at))
+        history_spacing_s=seconds, history_spacing_frames=frames, action_horizon=horizon,
+        note=r.get("note", str, None), line=r.lines.get(r.at),
+        view_lines={slot: r.lines[r.at + ("views", slot)] for slot in views if r.at + ("views", slot) in r.lines})
 
 
 def load_spec(path: str | Path) -> MixtureSpec:
@@ -189,7 +218,7 @@ def load_spec(path: str | Path) -> MixtureSpec:
     spec = MixtureSpec(name=top.get("name", str, path.stem), path=str(path), seed=top.get("seed", int, 0),
                        weighting=top.get("weighting", str, "fraction", _one_of(WEIGHTINGS)),
                        batch_size=top.get("batch_size", int, 256, _positive), sample=sample, datasets=datasets,
-                       note=top.get("note", str, None))
+                       note=top.get("note", str, None), lines=lines)
     if not spec.enabled:
         top.fail(("datasets",), "every dataset is disabled")
     return spec
