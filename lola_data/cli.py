@@ -186,7 +186,7 @@ def _mix(args: argparse.Namespace) -> None:
 
     opt = MixOptions(samples=args.samples, seed=args.seed, rank=args.rank, world_size=args.world_size,
                      start_step=args.start_step, batch_size=args.batch_size, allow_missing=args.allow_missing,
-                     index_only=args.index_only, workers=args.workers, report=_path(args.report),
+                     index_only=args.index_only, strict=args.strict, workers=args.workers, report=_path(args.report),
                      dump_index=_path(args.dump_index), preview=_path(args.preview))
     run_mix(args.spec, args.store, opt)
     for what, p in (("report", opt.report), ("index", opt.dump_index), ("preview", opt.preview)):
@@ -214,6 +214,8 @@ def _add_mix(sub) -> None:
     s.add_argument("--preview", help="write a PNG: one row per dataset and target vs realized fractions")
     s.add_argument("--allow-missing", action="store_true", help="renormalize over the spec's datasets in the store")
     s.add_argument("--index-only", action="store_true", help="schedule only; skip frame decoding and assembly")
+    s.add_argument("--strict", action="store_true",
+                   help="fail when a dataset leaves a view slot empty (unless the spec maps it to null) or has NaN/inf")
     s.set_defaults(func=_mix)
 
 
@@ -228,6 +230,10 @@ def _cache_build(args: argparse.Namespace) -> None:
         total = sum(m["bytes"].values())
         print(f"ok  {name}: {m['frames']} frames, {len(m['cameras'])} cameras, {total / 2**20:.1f} MiB "
               f"({m['build_seconds']}s), resize {opt.resize}")
+        for key, n in m["non_finite"].items():
+            if n:
+                print(f"lola-data: warning: {name}: {n} NaN/inf values in {key}; the stream masks them "
+                      "(fill audit; `mix --strict` refuses them)", file=sys.stderr)
 
 
 def _add_cache(sub) -> None:

@@ -25,7 +25,7 @@ sample:
   image_size: 224
   history:
     frames: 25
-    spacing_s: 0.1
+    spacing: {frames: 1}  # the paper's history is consecutive frames, V_{t-24} .. V_t, at each dataset's own rate
     view: primary
     size: 112
   resize: stretch

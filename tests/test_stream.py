@@ -40,8 +40,8 @@ def test_history_and_current_views_are_the_right_frames_with_masks_at_episode_st
     plan = StreamPlan(store, spec)
     b = _every_anchor(plan, k)
     fps = {"arm": 10, "duo": 5}[name]
-    spacing = {"arm": 0.1, "duo": 0.4}[name]
-    back = np.round(np.arange(24, -1, -1) * spacing * fps).astype(int)
+    # 0.1 s at 10 fps is every frame; 0.4 s at 5 fps is every second frame (written out, not computed)
+    back = np.array({"arm": list(range(24, -1, -1)), "duo": list(range(48, -1, -2))}[name])
     for i in range(len(b["instruction"])):
         e, t = int(b["episode_index"][i]), int(b["frame_index"][i])
         want = t - back

@@ -126,12 +126,14 @@ def _write(reader: DatasetReader, tmp: Path, opt: layout.CacheOptions, progress:
         w.close()
     for arr in (state, action, task_index):
         arr.flush()
+    # The writer refuses NaN/inf; an edit after conversion may not. The stream masks them (fill audit).
+    non_finite = {k: int(np.count_nonzero(~np.isfinite(a))) for k, a in (("observation.state", state), ("action", action))}
     names = {k: reader.features[k].names if k in reader.features else None for k in dims}
     return {"cameras": {cam: {"key": key, "source_shape": list(reader.features[key].shape[:2]),
                               "renditions": {str(s): f for s, f in opt.renditions(cam).items()}}
                         for cam, key in cams.items()},
             "state_names": names["observation.state"],
-            "action_names": names["action"], "frames": frames, "episodes": episodes}
+            "action_names": names["action"], "frames": frames, "episodes": episodes, "non_finite": non_finite}
 
 
 def _normalization_stats(root: Path) -> dict:

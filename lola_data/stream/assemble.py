@@ -26,6 +26,14 @@ def _empty(shape: tuple, dtype: torch.dtype, shared: bool) -> torch.Tensor:
     return torch.empty(0, dtype=dtype).set_(storage, 0, shape)
 
 
+def _mask_non_finite(values: np.ndarray, mask: np.ndarray) -> int:
+    bad = ~np.isfinite(values)
+    if not bad.any():
+        return 0
+    values[bad], mask[bad] = 0, False
+    return int(bad.sum())
+
+
 class Assembler:
     def __init__(self, sources: Sequence[DatasetSource], sample: SampleSpec):
         self.sources, self.sample = list(sources), sample
@@ -47,6 +55,7 @@ class Assembler:
             "episode_index": ((n,), torch.int64),
             "frame_index": ((n,), torch.int64),
             "global_index": ((n,), torch.int64),
+            "non_finite": ((n,), torch.int32),  # NaN/inf values of state and actions masked out (fill audit)
         }
         return {k: _empty(shape, dtype, shared) for k, (shape, dtype) in shapes.items()}
 
@@ -92,6 +101,9 @@ class Assembler:
         o["actions"][b, :n, :da] = src.action_norm.normalize(cache.action[row:row + n])
         o["action_mask"][b] = False
         o["action_mask"][b, :n, :da] = True
+        # A NaN or inf never reaches a batch: the value becomes a masked 0 and is counted.
+        o["non_finite"][b] = _mask_non_finite(o["state"][b], o["state_mask"][b]) + \
+            _mask_non_finite(o["actions"][b], o["action_mask"][b])
 
         o["dataset_index"][b], o["episode_index"][b], o["frame_index"][b] = src.index, episode, t
         return src.tasks[int(cache.task_index[row])]

@@ -15,6 +15,7 @@ from tqdm import tqdm
 
 from lola_data.mixture.schedule import Rows
 from lola_data.store.atomic import atomic_write, atomic_write_json
+from lola_data.stream.audit import FillAudit, render_audit
 from lola_data.stream.loader import LolaDataLoader, StreamPlan
 
 
@@ -28,6 +29,7 @@ class MixOptions:
     batch_size: int | None = None  # global batch; the spec's when None
     allow_missing: bool = False
     index_only: bool = False
+    strict: bool = False  # an empty view slot or a NaN/inf value is an error, not an audit line
     workers: int = 0
     report: Path | None = None
     dump_index: Path | None = None
@@ -40,13 +42,14 @@ def _rows_of(batch: dict) -> Rows:
                 batch["frame_index"].numpy())
 
 
-def _max_running_deviation(plan: StreamPlan, start: int, steps: int) -> float:
-    """Largest |running count - target| of any dataset at any global batch boundary up to the last step."""
-    q = plan.schedule.quota
-    worst = 0.0
-    for s in range(start + 1, start + steps + 1):
-        worst = max(worst, float(np.abs(q.counts_before(s) - q.target(s)).max()))
-    return worst
+def _max_running_deviation(per_batch: list[np.ndarray], targets: np.ndarray) -> float:
+    """Largest |delivered running count - target| of any dataset after any batch, from the samples
+    that came out (not from the quota that chose them)."""
+    if not per_batch:
+        return 0.0
+    running = np.cumsum(np.stack(per_batch), axis=0)
+    delivered = running.sum(1, keepdims=True)
+    return float(np.abs(running - delivered * targets[None, :]).max())
 
 
 def run_mix(spec: str | Path, store: str | Path, opt: MixOptions) -> dict:
@@ -60,21 +63,26 @@ def run_mix(spec: str | Path, store: str | Path, opt: MixOptions) -> dict:
     counts = np.zeros(len(present), np.int64)
     dump: list[Rows] = []
     first_seen: dict[int, int] = {}
-    if not opt.index_only:
-        plan.assembler  # opens every cache: a missing or stale one fails here, before the progress bar
+    audit = None
+    if not opt.index_only:  # opens every cache: a missing or stale one fails here, before the progress bar
+        audit = FillAudit(plan.assembler.sources, plan.spec.sample.views)
     t0 = time.perf_counter()
     bar = tqdm(total=opt.samples, desc="mix", unit="sample", disable=not opt.progress)
     if opt.index_only:
-        batches = (plan.schedule.rows(s, opt.rank, opt.world_size) for s in range(opt.start_step, opt.start_step + steps))
+        batches = ((plan.schedule.rows(s, opt.rank, opt.world_size), None)
+                   for s in range(opt.start_step, opt.start_step + steps))
     else:
         loader = LolaDataLoader(plan, opt.rank, opt.world_size, opt.workers, opt.start_step, steps)
-        batches = (_rows_of(b) for b in loader)
-    done = 0
-    for rows in batches:
+        batches = ((_rows_of(b), b) for b in loader)
+    done, per_batch = 0, []
+    for rows, batch in batches:
         take = min(len(rows), opt.samples - done)
         labels = rows.dataset[:take] if opt.index_only else np.array([spec_index[int(d)] for d in rows.dataset[:take]])
         rows = Rows(rows.global_index[:take], labels, rows.episode[:take], rows.frame[:take])
-        counts += np.bincount(labels, minlength=len(present))
+        if batch is not None:
+            audit.add(batch, take)
+        per_batch.append(np.bincount(labels, minlength=len(present)))
+        counts += per_batch[-1]
         for k in np.unique(labels):
             first_seen.setdefault(int(k), int(rows.global_index[np.argmax(labels == k)]))
         if opt.dump_index:
@@ -83,8 +91,12 @@ def run_mix(spec: str | Path, store: str | Path, opt: MixOptions) -> dict:
         bar.update(take)
     bar.close()
     seconds = time.perf_counter() - t0
-    report = _report(plan, opt, counts, done, seconds, steps)
+    targets = np.array([float(m.target) for m in present])
+    report = _report(plan, opt, counts, done, seconds, steps, _max_running_deviation(per_batch, targets))
+    report["fill"] = audit.to_json() if audit else None
     print(render_table(report))
+    if audit:
+        print(render_audit(report["fill"]))
     if opt.report:
         atomic_write_json(opt.report, report)
     if opt.dump_index:
@@ -94,10 +106,13 @@ def run_mix(spec: str | Path, store: str | Path, opt: MixOptions) -> dict:
         from lola_data.stream.preview import write_preview
 
         write_preview(opt.preview, plan, first_seen, report)
+    if opt.strict and audit:
+        audit.check_strict()
     return report
 
 
-def _report(plan: StreamPlan, opt: MixOptions, counts: np.ndarray, samples: int, seconds: float, steps: int) -> dict:
+def _report(plan: StreamPlan, opt: MixOptions, counts: np.ndarray, samples: int, seconds: float, steps: int,
+            deviation: float) -> dict:
     by_name = {m.store_name: int(c) for m, c in zip(plan.mixture.present, counts)}
     datasets = []
     for m in plan.mixture.members:
@@ -113,7 +128,7 @@ def _report(plan: StreamPlan, opt: MixOptions, counts: np.ndarray, samples: int,
             "samples_per_second": round(samples / seconds, 1) if seconds else None,
             "weighting": plan.spec.weighting, "paper_weight_total": plan.spec.total_weight,
             "missing": plan.mixture.missing, "renormalized": bool(plan.mixture.missing),
-            "max_running_deviation": _max_running_deviation(plan, opt.start_step, steps), "datasets": datasets}
+            "max_running_deviation": deviation, "datasets": datasets}
 
 
 def render_table(report: dict) -> str:

@@ -60,6 +60,7 @@ class DatasetSource:
             raise StoreError(f"{where}: cache was built with resize {built['resize']!r}, the spec asks for "
                              f"{sample.resize!r}; run `lola-data cache build {store} --resize {sample.resize}`")
         views = member.entry.views
+        self.explicit_empty = tuple(slot for slot, cam in views.items() if cam is None)
         self.slots = [self._camera(views.get(slot, slot), sample.image_size, where) for slot in sample.views]
         self.history_camera = self._camera(views.get(sample.history_view, sample.history_view), sample.history_size,
                                            where)
