@@ -13,7 +13,6 @@ preview); train the tiny LoLA on that stream and draw its loss curve.
 from __future__ import annotations
 
 import json
-import shutil
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -29,6 +28,8 @@ from converters.oxe.convert import OxeOptions, run_oxe
 from converters.oxe.demo_sources import write_demo_sources
 from lola_data import synthetic
 from lola_data.cache import build_store_cache
+from lola_data.errors import LolaDataError
+from lola_data.store.atomic import remove_tree
 from lola_data.store.reader import DatasetReader
 from lola_data.store.seal import DatasetSchema
 from lola_data.store.summary import render
@@ -83,9 +84,24 @@ def _write(store: Path, name: str, cameras: tuple[str, ...], fps: int, episodes:
     return episodes * length
 
 
+MARKER = ".lola-data-demo"  # marks a folder as demo output, which the next demo may replace
+
+
+def _fresh_output(out: Path) -> None:
+    """The demo shows a full run from nothing: it replaces an earlier demo's output, and nothing else."""
+    if out.exists() and not out.is_dir():
+        raise LolaDataError(f"demo --out {out}: is a file, not a folder")
+    if out.is_dir() and any(out.iterdir()):
+        if not (out / MARKER).exists():
+            raise LolaDataError(f"demo --out {out}: the folder is not empty and is not an earlier demo's output; "
+                                "name a new or empty folder")
+        remove_tree(out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / MARKER).write_text("written by `lola-data demo`; the next demo run replaces this folder\n")
+
+
 def run(out: Path, length: int = 40, seed: int = 0, samples: int = 2048, train_steps: int = 40) -> dict:
-    if out.exists():
-        shutil.rmtree(out)  # the demo always shows a full run from nothing
+    _fresh_output(out)
     store = out / "store"
     reports = out / "reports"
     reports.mkdir(parents=True)
