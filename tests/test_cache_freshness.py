@@ -117,7 +117,7 @@ def test_validate_reports_a_truncated_cache_file_and_cache_build_repairs_it(cach
     _truncate_jpeg(cached)
     with pytest.raises(ValidationError, match="damaged sampling cache: .*jpg: .* bytes"):
         validate_dataset(cached)
-    with pytest.raises(StoreError, match="offset table says"):  # one line, not a decoder traceback
+    with pytest.raises(StoreError, match="damaged sampling cache .* bytes, the build wrote"):  # before any decode
         cache = SampleCache(cached)
         cache.frames("primary", 224, np.array([0]), np.empty((1, 3, 224, 224), np.uint8))
     assert main(["cache", "build", str(cached.parent)]) == 0

@@ -38,6 +38,12 @@ class SampleCache:
             if change:
                 raise StoreError(f"{self.dir}: stale sampling cache: {change} since it was built; "
                                  f"run `{self.rebuild}`")
+            for name, size in self.manifest["bytes"].items():  # a stat per file: truncation fails here, not mid-run
+                path = self.dir / name
+                if not path.exists() or path.stat().st_size != size:
+                    found = f"{path.stat().st_size} bytes" if path.exists() else "missing"
+                    raise StoreError(f"{path}: damaged sampling cache ({found}, the build wrote {size} bytes); "
+                                     f"run `{self.rebuild}`")
         self.stats = st.from_json(self.manifest["stats"])
         self.episodes = np.load(self.dir / "episodes.npy")
         self.options = self.manifest["options"]

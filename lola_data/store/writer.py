@@ -23,7 +23,7 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
-from lola_data.errors import SchemaMismatchError
+from lola_data.errors import SchemaMismatchError, StoreError
 from lola_data.store import layout
 from lola_data.store.atomic import atomic_write_json
 from lola_data.store.features import FeatureSet, check_columns, columns_from_frames
@@ -42,6 +42,7 @@ class DatasetWriter:
         self.auto_seal = auto_seal
         self._pool = ThreadPoolExecutor(max_workers=threads or max(2, (os.cpu_count() or 2)))
         self._done = set(read_ledger(self.store / name).values()) | {e.key for e in staged}
+        self._added: set[str] = set()  # keys handed to this writer
         self._unsealed_bytes: dict[str, int] = {}
         self.episodes_added = 0
         self.frames_added = 0
@@ -75,14 +76,18 @@ class DatasetWriter:
         Raises FrameError naming the episode, frame and feature on bad input; nothing of a bad
         episode reaches the store.
         """
+        if key in self._added:
+            raise StoreError(f"{self.store / self.name}: episode key {key!r} was given twice in this run "
+                             "(two source episodes map to one key)")
         if key in self._done:
-            return False
+            return False  # committed or staged by an earlier run: resuming
         if frames is not None:
             columns, tasks = columns_from_frames(key, self.schema.features, frames)
         cols, task_list = check_columns(key, self.schema.features, columns or {}, tasks if tasks is not None else [])
         staged = stage_episode(self.stage, key, self.schema.features, cols, task_list, self.schema.fps,
                                self.schema.video, self._pool)
         self._done.add(key)
+        self._added.add(key)
         if staged is None:
             return False
         self.episodes_added += 1
