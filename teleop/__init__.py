@@ -1,1 +1,1 @@
-"""Gamepad teleoperation and the 20 Hz MCAP recorder: not implemented yet (issue #5)."""
+"""Gamepad teleoperation of a Franka FR3 (the paper's Xbox mapping) and the 20 Hz ROS 2 MCAP recorder."""

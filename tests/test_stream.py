@@ -3,6 +3,8 @@ identity is checked from its pixels, every number against the source episode."""
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
@@ -69,20 +71,23 @@ def test_short_episode_history_is_clamped_to_its_first_frame(store, spec):
 
 def test_state_actions_masks_and_instruction_match_the_source(store, spec):
     plan = StreamPlan(store, spec)
-    src = plan.assembler.sources[0]
+    stats = json.loads((store / "arm" / "meta" / "stats.json").read_text())
+    mean = {"s": np.array(stats["observation.state"]["mean"]), "a": np.array(stats["action"]["mean"])}
+    std = {"s": np.array(stats["observation.state"]["std"]), "a": np.array(stats["action"]["std"])}
     b = _every_anchor(plan, 0)
     for i in range(len(b["instruction"])):
         e, t = int(b["episode_index"][i]), int(b["frame_index"][i])
         cols, tasks = indexed_episode(CAMS["arm"], e, ARM[e])
         assert b["instruction"][i] == tasks[t]
         assert b["state_mask"][i].tolist() == [True] * 3 + [False] * 3
-        assert np.allclose(src.state_norm.denormalize(b["state"][i, :3].numpy()), cols["observation.state"][t], atol=1e-3)
+        # mean_std from the store's own stats.json, written out here rather than through the normalizer
+        assert np.allclose(b["state"][i, :3].numpy(), (cols["observation.state"][t] - mean["s"]) / std["s"], atol=1e-4)
         assert not b["state"][i, 3:].any()
         n = min(8, ARM[e] - t)
         mask = b["action_mask"][i].numpy()
         assert mask[:n, :2].all() and not mask[n:].any() and not mask[:, 2:].any()
-        real = src.action_norm.denormalize(b["actions"][i, :n, :2].numpy())
-        assert np.allclose(real, cols["action"][t:t + n], atol=1e-2)
+        want = (cols["action"][t:t + n] - mean["a"]) / std["a"]
+        assert np.allclose(b["actions"][i, :n, :2].numpy(), want, atol=1e-4)
         assert not b["actions"][i, n:].any()
 
 
