@@ -72,7 +72,7 @@ def _convert_agibot(args: argparse.Namespace) -> None:
     cameras = tuple(args.cameras.split(",")) if args.cameras else DEFAULT_CAMERAS
     run_agibot(args.src, args.out, AgibotOptions(tasks=tasks, cameras=cameras, ray=args.ray is not None,
                                                  ray_address=args.ray or None, workers=args.workers,
-                                                 cache=not args.no_cache))
+                                                 cache=not args.no_cache, skip_bad=args.skip_bad))
 
 
 def _add_convert_agibot(conv) -> None:
@@ -80,6 +80,8 @@ def _add_convert_agibot(conv) -> None:
                    "the release root (task_info/, observations/, proprio_stats/, parameters/)", "episode")
     c.add_argument("--tasks", help="comma-separated task ids (default: all)")
     c.add_argument("--cameras", help="comma-separated cameras (default: head,hand_left,hand_right; fisheye opt-in)")
+    c.add_argument("--skip-bad", action="store_true",
+                   help="accept skipped episodes (listed in the report); a run that skips every one still fails")
     c.set_defaults(func=_convert_agibot)
 
 

@@ -102,7 +102,7 @@ def run(out: Path, length: int = 40, seed: int = 0, samples: int = 2048, train_s
     oxe = run_oxe(src, store, OxeOptions(cache=False))
     print(f"[3/9] generating an AgiBot World raw release in {out / 'sources' / 'agibot'} and converting it")
     raw = write_release(out / "sources" / "agibot", AGIBOT_TASKS)
-    agibot = run_agibot(raw, store, AgibotOptions(cache=False))
+    agibot = run_agibot(raw, store, AgibotOptions(cache=False, skip_bad=True))
     print(f"[4/9] recording {len(TELEOP)} scripted teleop episodes on the simulated FR3 and converting them")
     logs = out / "sources" / "franka"
     logs.mkdir(parents=True)

@@ -4,12 +4,15 @@ One job per episode, keyed `task-<id>/episode-<id>`, so a re-run skips what is a
 or staged and the episode order is (task, episode) whatever ran the jobs. Episodes that
 cannot be converted are skipped with their reason in the report (STORE/.reports/); the
 per-episode task name, scene text and sub-task segments go to the dataset's
-`lola/agibot_episodes.jsonl`.
+`lola/agibot_episodes.jsonl`. A run that skips every episode fails; one that skips some fails
+too unless `skip_bad` accepts the skips (the converted episodes stay in the store either way).
 """
 
 from __future__ import annotations
 
+import re
 import time
+from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -40,6 +43,7 @@ class AgibotOptions:
     workers: int = 2
     progress: bool = True
     cache: bool = True
+    skip_bad: bool = False  # skipped episodes are listed in the report instead of failing the run
 
 
 @dataclass
@@ -47,13 +51,17 @@ class EpisodeResult:
     key: str
     frames: int = 0
     skipped: str | None = None
+    layout: str | None = None  # the proprio layout read (vectors.GRIPPERS)
+    uncommanded: dict[str, int] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
 
 
 def schema_for(release: RawRelease, first: EpisodeRef, cameras: tuple[str, ...]) -> DatasetSchema:
     spec: dict = {"observation.state": {"dtype": "float32", "shape": [len(vectors.STATE_NAMES)],
                                         "names": vectors.STATE_NAMES},
-                  "action": {"dtype": "float32", "shape": [len(vectors.ACTION_NAMES)], "names": vectors.ACTION_NAMES}}
+                  "action": {"dtype": "float32", "shape": [len(vectors.ACTION_NAMES)], "names": vectors.ACTION_NAMES},
+                  vectors.COMMANDED: {"dtype": "bool", "shape": [len(vectors.ACTION_NAMES)],
+                                      "names": vectors.ACTION_NAMES}}
     for cam in cameras:
         path = release.video(first, cam)
         try:
@@ -69,6 +77,11 @@ def schema_for(release: RawRelease, first: EpisodeRef, cameras: tuple[str, ...])
                              "xyzw; head yaw/pitch; waist pitch/lift; base xy + quaternion xyzw",
               "action_encoding": "absolute commands in the state's order; gripper as 1 - closedness (1 = open); "
                                  "base as forward velocity and yaw rate",
+              "commanded_frames": f"{vectors.COMMANDED}: False where that dimension's control source sent no "
+                                  "command on the frame (action/<group>/index); the action there holds the last "
+                                  "command, the first one before any",
+              "proprio_layouts": {name: sorted({f"state/{k}" for k, _ in arms.values()})
+                                  for name, arms in vectors.GRIPPERS.items()},
               "episode_meta": f"lola/{META_FILE}"}
     return DatasetSchema(fps=FPS, features=FeatureSet.from_dict(spec), robot_type="AgiBot_A2D", source=source)
 
@@ -91,6 +104,7 @@ def convert_episode(release: RawRelease, ref: EpisodeRef, writer: DatasetWriter,
         res.skipped = f"task {ref.task_id} episode {ref.episode_id}: {exc}"
         return res
     res.frames, res.notes = len(loaded.tasks), loaded.notes
+    res.layout, res.uncommanded = loaded.layout, loaded.uncommanded
     if on_episode:
         on_episode(res.frames)
     return res
@@ -138,16 +152,41 @@ def run_agibot(src: str | Path, store: str | Path, opt: AgibotOptions) -> dict:
     seconds = time.perf_counter() - t0
     done = [r for r in results if not r.skipped]
     frames = sum(r.frames for r in done)
+    converted = [r for r in done if r.frames]
     report = {"src": str(release.root), "store": str(store), "dataset": NAME, "ray": opt.ray,
-              "cameras": list(opt.cameras), "seconds": round(seconds, 3), "episodes": sum(1 for r in done if r.frames),
+              "cameras": list(opt.cameras), "seconds": round(seconds, 3), "episodes": len(converted),
               "frames": frames, "frames_per_second": round(frames / seconds, 1) if seconds else None,
+              "layouts": dict(sorted(Counter(r.layout for r in converted).items())),
+              "per_episode": {r.key: {"layout": r.layout, "frames": r.frames, "uncommanded_frames": r.uncommanded}
+                              for r in converted},
               "skipped": [{"key": r.key, "reason": r.skipped} for r in results if r.skipped],
               "notes": {r.key: r.notes for r in done if r.notes}}
     if opt.cache and (store / NAME / store_layout.INFO_PATH).exists():
         build_store_cache(store, [NAME], progress=opt.progress)
     path = write_report(store, "agibot", report)
-    print(f"{report['episodes']} episodes, {frames} frames in {seconds:.1f}s ({report['frames_per_second']} frames/s); "
-          f"{len(report['skipped'])} skipped; report: {path}")
+    layouts = ", ".join(f"{k} {v}" for k, v in report["layouts"].items()) or "none"
+    print(f"{report['episodes']} episodes ({layouts}), {frames} frames in {seconds:.1f}s "
+          f"({report['frames_per_second']} frames/s); {len(report['skipped'])} skipped; report: {path}")
     for s in report["skipped"]:
         print(f"  skipped: {s['reason']}")
+    _fail_on_skips(report["skipped"], len(refs), release, opt.skip_bad, path)
     return report
+
+
+def skip_summary(skipped: list[dict]) -> str:
+    """The skip reasons grouped by kind (episode ids and counts folded), most frequent first."""
+    kinds = Counter(re.sub(r"\d+", "N", s["reason"].split(": ", 1)[-1]) for s in skipped)
+    shown = [f"{n} x {kind}" for kind, n in kinds.most_common(3)]
+    more = len(kinds) - len(shown)
+    return "; ".join(shown) + (f"; {more} more kind(s)" if more > 0 else "")
+
+
+def _fail_on_skips(skipped: list[dict], total: int, release: RawRelease, skip_bad: bool, report: Path) -> None:
+    if not skipped or (skip_bad and len(skipped) < total):
+        return
+    if len(skipped) == total:
+        raise AgibotError(f"{release.root}: every one of the {total} episode(s) was skipped, nothing converted "
+                          f"({skip_summary(skipped)}; first: {skipped[0]['reason']}; report: {report})")
+    raise AgibotError(f"{release.root}: {len(skipped)} of {total} episodes skipped ({skip_summary(skipped)}; first: "
+                      f"{skipped[0]['reason']}); the others are converted; --skip-bad accepts the skips "
+                      f"(report: {report})")

@@ -1,14 +1,9 @@
 """One AgiBot World episode -> the store's columns, with the release's known defects handled.
 
-Defects and what happens (every skip carries its reason into the conversion report):
-- `action/<group>/*` shorter than the frame count: values are placed at `action/<group>/index`;
-  frames between commands hold the last command, frames before the first hold the first
-  (a command stays in force until the next one). Noted in the report.
-- longer than the frame count, or an index outside the episode: corrupt, skipped.
-- a group with no commands at all: skipped, except the base (often empty: zeros, noted).
+Proprio (state, action, commanded frames, either gripper layout) is read by `proprio`; this
+module adds the videos and the per-frame text. Every skip carries its reason into the report:
 - a missing or unreadable video, or a video whose frame count differs from the h5: skipped.
-- `/timestamp` is ignored (unreliable in the release); time is frame_index / 30.
-- dexterous-hand (12-d effector) and visuo-tactile episodes are not supported: skipped with a
+- dexterous-hand (wider effector) and visuo-tactile episodes are not supported: skipped with a
   message naming the task.
 """
 
@@ -21,12 +16,10 @@ import h5py
 import numpy as np
 
 from converters.agibot import vectors
-from converters.agibot.layout import CAMERAS, EpisodeRef, RawRelease
-from lola_data.errors import LolaDataError
+from converters.agibot.layout import CAMERAS, EpisodeRef, EpisodeSkip, RawRelease
+from converters.agibot.proprio import read_proprio
 
-
-class EpisodeSkip(LolaDataError):
-    """This episode cannot be converted; the message is the reason."""
+__all__ = ["EpisodeSkip", "Loaded", "frame_tasks", "load_episode"]
 
 
 @dataclass
@@ -34,76 +27,9 @@ class Loaded:
     columns: dict[str, np.ndarray]
     tasks: list[str]
     meta: dict
+    layout: str
+    uncommanded: dict[str, int] = field(default_factory=dict)  # action group -> frames without a command
     notes: list[str] = field(default_factory=list)
-
-
-def _frames(f: h5py.File, where: str) -> int:
-    if "state/joint/position" not in f:
-        raise EpisodeSkip(f"{where}: no state/joint/position")
-    return int(f["state/joint/position"].shape[0])
-
-
-def _flat(arr: np.ndarray, n: int) -> np.ndarray:
-    return np.asarray(arr, dtype=np.float64).reshape(n, -1)
-
-
-def _state_block(f: h5py.File, key: str, n: int, where: str, notes: list[str]) -> np.ndarray | None:
-    if key not in f or f[key].shape[0] == 0:
-        if key in vectors.OPTIONAL:
-            notes.append(f"{key} is empty: zeros")
-            return None
-        raise EpisodeSkip(f"{where}: {key} is missing or empty")
-    if f[key].shape[0] != n:
-        raise EpisodeSkip(f"{where}: {key} has {f[key].shape[0]} rows, the episode has {n} frames")
-    return _flat(f[key][()], n)
-
-
-def _action_block(f: h5py.File, key: str, n: int, where: str, notes: list[str]) -> np.ndarray | None:
-    group = key.rsplit("/", 1)[0]
-    m = f[key].shape[0] if key in f else 0
-    if m == 0:
-        if key in vectors.OPTIONAL:
-            notes.append(f"{key} is empty: zeros")
-            return None
-        raise EpisodeSkip(f"{where}: {key} has no commands")
-    values = _flat(f[key][()], m)
-    if m > n:
-        raise EpisodeSkip(f"{where}: {key} has {m} rows, more than the {n} frames (corrupt)")
-    if m == n:
-        return values
-    index_key = f"{group}/index"
-    if index_key not in f or f[index_key].shape[0] != m:
-        raise EpisodeSkip(f"{where}: {key} has {m} of {n} rows and no matching {index_key}")
-    index = np.asarray(f[index_key][()], dtype=np.int64)
-    if index.min() < 0 or index.max() >= n or np.any(np.diff(index) <= 0):
-        raise EpisodeSkip(f"{where}: {index_key} is not increasing within [0, {n})")
-    slot = np.searchsorted(index, np.arange(n), side="right") - 1  # the last command at or before t
-    notes.append(f"{key}: {m} of {n} frames commanded, placed by {index_key}; gaps hold the last command")
-    return values[np.maximum(slot, 0)]
-
-
-def _vector(f: h5py.File, layout, n: int, where: str, notes: list[str], action: bool) -> np.ndarray:
-    blocks: dict[str, np.ndarray | None] = {}
-    out = np.zeros((n, len(layout)), np.float32)
-    for i, (key, _name, col) in enumerate(layout):
-        if key not in blocks:
-            blocks[key] = (_action_block if action else _state_block)(f, key, n, where, notes)
-        if blocks[key] is not None:
-            value = blocks[key][:, col]
-            out[:, i] = 1 - value if key in vectors.INVERTED else value
-    return out
-
-
-def _gripper_check(state: np.ndarray, action: np.ndarray, notes: list[str]) -> None:
-    """State opening (mm) and commanded opening should move together where the gripper moves."""
-    for arm in vectors.ARMS:
-        s = state[:, vectors.STATE_NAMES.index(f"{arm}_gripper_opening_mm")]
-        a = action[:, vectors.ACTION_NAMES.index(f"{arm}_gripper_open")]
-        if s.std() > 1e-3 and a.std() > 1e-3:
-            corr = float(np.corrcoef(s, a)[0, 1])
-            if corr < -0.5:
-                notes.append(f"{arm} gripper: state opening and commanded opening move in opposite directions "
-                             f"(correlation {corr:.2f}); check the release's sign convention")
 
 
 def _video(path, n: int, where: str) -> np.ndarray:
@@ -144,25 +70,17 @@ def load_episode(release: RawRelease, ref: EpisodeRef, cameras: tuple[str, ...])
     path = release.proprio(ref)
     if not path.exists():
         raise EpisodeSkip(f"{where}: {path} is missing")
-    notes: list[str] = []
     try:
         with h5py.File(path, "r") as f:
-            n = _frames(f, where)
-            effector = f.get("state/effector/position")
-            if effector is not None and effector.ndim == 2 and effector.shape[1] == 12:
-                raise EpisodeSkip(f"{where}: dexterous-hand episodes (12-d effector, task {ref.task_id}) are not "
-                                  f"supported; leave task {ref.task_id} out with --tasks")
-            state = _vector(f, vectors.STATE, n, where, notes, action=False)
-            action = _vector(f, vectors.ACTION, n, where, notes, action=True)
+            p = read_proprio(f, where, ref.task_id)
     except OSError as exc:
         raise EpisodeSkip(f"{where}: {path.name} is unreadable ({exc})") from exc
-    if n == 0:
-        raise EpisodeSkip(f"{where}: the episode has no frames")
-    _gripper_check(state, action, notes)
-    columns = {"observation.state": state, "action": action}
+    n, notes = len(p.state), p.notes
+    columns = {"observation.state": p.state, "action": p.action, vectors.COMMANDED: p.commanded}
     for cam in cameras:
         columns[f"observation.images.{CAMERAS[cam]}"] = _video(release.video(ref, cam), n, where)
     meta = {"task_id": ref.task_id, "episode_id": ref.episode_id, "task_name": ref.meta.get("task_name"),
             "init_scene_text": ref.meta.get("init_scene_text"),
-            "segments": (ref.meta.get("label_info") or {}).get("action_config") or []}
-    return Loaded(columns, frame_tasks(ref.meta, n, notes), meta, notes)
+            "segments": (ref.meta.get("label_info") or {}).get("action_config") or [],
+            "proprio_layout": p.layout, "uncommanded_frames": p.uncommanded}
+    return Loaded(columns, frame_tasks(ref.meta, n, notes), meta, p.layout, p.uncommanded, notes)

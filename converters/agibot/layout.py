@@ -29,6 +29,10 @@ class AgibotError(LolaDataError):
     """The folder is not a raw AgiBot World release, or a task file is malformed."""
 
 
+class EpisodeSkip(LolaDataError):
+    """This episode cannot be converted; the message is the reason."""
+
+
 @dataclass(frozen=True)
 class EpisodeRef:
     task_id: int
