@@ -13,53 +13,77 @@ import pytest
 
 from converters.agibot import vectors
 from converters.agibot.convert import NAME, AgibotOptions, run_agibot
-from converters.agibot.raw_writer import EpisodeSpec, column_value, write_release
+from converters.agibot.raw_writer import PER_ARM_INDEXED, EpisodeSpec, column_value, real_index, write_release
 from lola_data.cli import main
 from lola_data.store import DatasetReader, validate_store
 from lola_data.store.seal import read_ledger
 
+PER_ARM_INDEX = real_index(40, first=6, gaps=3)  # full-length arrays, commands on 31 of 40 frames
 GOOD = {327: [EpisodeSpec(1, 30), EpisodeSpec(2, 24, short_action={"action/end": 7})],
-        390: [EpisodeSpec(5, 18)]}
+        390: [EpisodeSpec(5, 18), EpisodeSpec(6, 40, layout="per_arm",
+                                              index={"action/end": PER_ARM_INDEX, "action/joint": PER_ARM_INDEX})]}
 BAD = {391: [EpisodeSpec(10, 20, long_action=True), EpisodeSpec(11, 20, video_frames=18),
              EpisodeSpec(12, 15, drop_video="hand_left"), EpisodeSpec(13, 12, dexterous=True),
-             EpisodeSpec(14, 12, tactile=True)]}
+             EpisodeSpec(14, 12, tactile=True), EpisodeSpec(15, 12, layout="per_arm", dexterous=True)]}
 
 
 @pytest.fixture(scope="module")
 def converted(tmp_path_factory):
     root = tmp_path_factory.mktemp("agibot")
     raw = write_release(root / "raw", {**GOOD, **BAD})
-    report = run_agibot(raw, root / "store", AgibotOptions(progress=False))
+    report = run_agibot(raw, root / "store", AgibotOptions(progress=False, skip_bad=True))
     return raw, root / "store", report
 
 
-def _expected(key: str, col: int, n: int, commanded: int | None = None) -> np.ndarray:
+def _commanded(spec: EpisodeSpec, group: str) -> np.ndarray | None:
+    """The frames the generated release says `group` sent commands on (None: every frame)."""
+    if group in spec.short_action:
+        return np.linspace(0, spec.frames - 1, spec.short_action[group]).round().astype(int)
+    return np.asarray(spec.index[group]) if group in spec.index else None
+
+
+def _expected(key: str, col: int, n: int, index: np.ndarray | None = None) -> np.ndarray:
     t = np.arange(n, dtype=np.float64)
-    if commanded is None:
+    if index is None:
         v = column_value(key, col, t)
-    else:  # commands at `index`, held until the next one
-        index = np.linspace(0, n - 1, commanded).round().astype(int)
+    else:  # commands at `index`, held until the next one (the first before any)
         sent = column_value(key, col, index.astype(np.float64))
         v = sent[np.maximum(np.searchsorted(index, t, side="right") - 1, 0)]
     return 1 - v if key in vectors.INVERTED else v
 
 
-def test_values_land_in_their_named_dimensions_and_short_actions_by_index(converted):
-    _, store, _ = converted
+def _check_episode(r: DatasetReader, i: int, spec: EpisodeSpec) -> None:
+    """Every named dimension holds its source column; commanded frames are exactly the index's."""
+    cols = r.frames(i, columns=["observation.state", "action", vectors.COMMANDED])
+    for (key, name, col), got in zip(vectors.STATE[spec.layout], cols["observation.state"].T):
+        assert np.allclose(got, _expected(key, col, spec.frames), atol=1e-4), (i, name)
+    for (key, name, col), got, mask in zip(vectors.ACTION[spec.layout], cols["action"].T, cols[vectors.COMMANDED].T):
+        group = key.rsplit("/", 1)[0]
+        index = _commanded(spec, group)
+        if spec.layout == "per_arm" and key == "action/robot/velocity":  # not in that layout: zeros, never sent
+            assert not got.any() and not mask.any(), (i, name)
+            continue
+        assert np.allclose(got, _expected(key, col, spec.frames, index), atol=1e-4), (i, name)
+        want = np.ones(spec.frames, bool) if index is None else np.isin(np.arange(spec.frames), index)
+        assert np.array_equal(mask, want), (i, name)
+
+
+def test_values_land_in_their_named_dimensions_in_both_layouts(converted):
+    _, store, report = converted
     r = DatasetReader(store / NAME)
     assert r.features["observation.state"].names == vectors.STATE_NAMES
-    assert r.features["action"].names == vectors.ACTION_NAMES
+    assert r.features["action"].names == r.features[vectors.COMMANDED].names == vectors.ACTION_NAMES
     specs = [e for t in sorted(GOOD) for e in GOOD[t]]
     assert r.num_episodes == len(specs)
     for i, spec in enumerate(specs):
-        cols = r.frames(i, columns=["observation.state", "action"])
-        for (key, name, col), got in zip(vectors.STATE, cols["observation.state"].T):
-            assert np.allclose(got, _expected(key, col, spec.frames), atol=1e-4), name
-        for (key, name, col), got in zip(vectors.ACTION, cols["action"].T):
-            group = key.rsplit("/", 1)[0]
-            want = _expected(key, col, spec.frames, spec.short_action.get(group))
-            assert np.allclose(got, want, atol=1e-4), (i, name)
+        _check_episode(r, i, spec)
     r.close()
+    assert report["layouts"] == {"effector": 3, "per_arm": 1}
+    per = report["per_episode"]
+    assert per["task-000390/episode-000000006"] == {"layout": "per_arm", "frames": 40,
+                                                    "uncommanded_frames": {"action/joint": 9, "action/end": 9}}
+    assert per["task-000327/episode-000000002"]["uncommanded_frames"] == {"action/end": 17}
+    assert per["task-000327/episode-000000001"] == {"layout": "effector", "frames": 30, "uncommanded_frames": {}}
 
 
 def test_gripper_state_and_action_both_grow_toward_open(converted):
@@ -82,19 +106,24 @@ def test_subtask_text_per_frame_follows_the_segments(converted):
         got = [r.tasks[t] for t in r.frames(i, columns=["task_index"])["task_index"]]
         assert got == want
     lines = [json.loads(x) for x in (store / NAME / "lola" / "agibot_episodes.jsonl").read_text().splitlines()]
-    assert [x["episode_id"] for x in lines] == [1, 2, 5] and lines[0]["init_scene_text"].startswith("a table")
+    assert [x["episode_id"] for x in lines] == [1, 2, 5, 6] and lines[0]["init_scene_text"].startswith("a table")
+    assert [x["proprio_layout"] for x in lines] == ["effector"] * 3 + ["per_arm"]
+    assert lines[3]["uncommanded_frames"] == {"action/joint": 9, "action/end": 9}
 
 
 def test_corrupt_and_unsupported_episodes_are_skipped_with_reasons(converted):
     _, store, report = converted
     reasons = {s["key"].split("/")[1]: s["reason"] for s in report["skipped"]}
-    assert len(reasons) == 5
+    assert len(reasons) == 6
     assert "more than the 20 frames (corrupt)" in reasons["episode-000000010"]
     assert "has 18 frames, proprio_stats.h5 has 20" in reasons["episode-000000011"]
     assert "hand_left_color.mp4 is missing" in reasons["episode-000000012"]
     assert "dexterous-hand" in reasons["episode-000000013"] and "task 391" in reasons["episode-000000013"]
     assert "visuo-tactile" in reasons["episode-000000014"]
-    assert any("placed by action/end/index" in n for n in report["notes"]["task-000327/episode-000000002"])
+    assert "dexterous-hand" in reasons["episode-000000015"] and "state/left_effector/position is 10-d" in \
+        reasons["episode-000000015"]
+    assert any("7 of 24 frames commanded (action/end/index, short arrays)" in n
+               for n in report["notes"]["task-000327/episode-000000002"])
     validate_store(store)
 
 
@@ -117,13 +146,15 @@ def test_resume_after_a_kill_gives_exactly_the_expected_episodes(tmp_path):
 
 def test_ray_with_two_workers_gives_the_in_process_store(tmp_path, converted):
     raw, store, _ = converted
-    report = run_agibot(raw, tmp_path / "ray", AgibotOptions(progress=False, ray=True, workers=2, cache=False))
-    assert len(report["skipped"]) == 5
+    report = run_agibot(raw, tmp_path / "ray", AgibotOptions(progress=False, ray=True, workers=2, cache=False,
+                                                             skip_bad=True))
+    assert len(report["skipped"]) == 6
     a, b = DatasetReader(store / NAME), DatasetReader(tmp_path / "ray" / NAME)
-    assert a.num_episodes == b.num_episodes == 3
-    for i in range(3):
-        x, y = a.frames(i, columns=["action", "task_index"]), b.frames(i, columns=["action", "task_index"])
-        assert np.array_equal(x["action"], y["action"]) and np.array_equal(x["task_index"], y["task_index"])
+    assert a.num_episodes == b.num_episodes == 4
+    keys = ["action", vectors.COMMANDED, "task_index"]
+    for i in range(4):
+        x, y = a.frames(i, columns=keys), b.frames(i, columns=keys)
+        assert all(np.array_equal(x[k], y[k]) for k in keys)
 
 
 def test_not_a_release_and_unknown_task_are_one_line_errors(tmp_path, capsys, converted):

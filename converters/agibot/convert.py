@@ -175,7 +175,7 @@ def run_agibot(src: str | Path, store: str | Path, opt: AgibotOptions) -> dict:
 
 def skip_summary(skipped: list[dict]) -> str:
     """The skip reasons grouped by kind (episode ids and counts folded), most frequent first."""
-    kinds = Counter(re.sub(r"\d+", "N", s["reason"].split(": ", 1)[-1]) for s in skipped)
+    kinds = Counter(re.sub(r"\b\d+\b", "N", s["reason"].split(": ", 1)[-1]) for s in skipped)
     shown = [f"{n} x {kind}" for kind, n in kinds.most_common(3)]
     more = len(kinds) - len(shown)
     return "; ".join(shown) + (f"; {more} more kind(s)" if more > 0 else "")
