@@ -23,6 +23,7 @@ import h5py
 from converters.agibot import episode as ep_mod
 from converters.agibot import vectors
 from converters.agibot.convert import schema_for
+from converters.agibot.proprio import read_proprio
 from converters.agibot.layout import CAMERAS, DEFAULT_CAMERAS, RawRelease
 from converters.agibot.raw_writer import EpisodeSpec, write_release
 from lola_data.store import DatasetWriter
@@ -48,16 +49,16 @@ def stages(src: Path, store: Path) -> dict:
         for ref in refs:
             t = time.perf_counter()
             with h5py.File(release.proprio(ref)) as f:
-                n = ep_mod._frames(f, "bench")
-                state = ep_mod._vector(f, vectors.STATE, n, "bench", [], action=False)
-                action = ep_mod._vector(f, vectors.ACTION, n, "bench", [], action=True)
+                p = read_proprio(f, "bench", ref.task_id)
+            n = len(p.state)
             t_h5 += time.perf_counter() - t
             t = time.perf_counter()
             cols = {f"observation.images.{CAMERAS[c]}": ep_mod._video(release.video(ref, c), n, "bench")
                     for c in DEFAULT_CAMERAS}
             t_dec += time.perf_counter() - t
             t = time.perf_counter()
-            w.add_episode(ref.key, {"observation.state": state, "action": action, **cols}, "bench")
+            w.add_episode(ref.key, {"observation.state": p.state, "action": p.action, vectors.COMMANDED: p.commanded,
+                                    **cols}, "bench")
             t_write += time.perf_counter() - t
             frames += n
     total = t_h5 + t_dec + t_write
