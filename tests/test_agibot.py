@@ -8,6 +8,7 @@ import subprocess
 import sys
 import time
 
+import av
 import numpy as np
 import pytest
 
@@ -20,7 +21,7 @@ from lola_data.store.seal import read_ledger
 
 PER_ARM_INDEX = real_index(40, first=6, gaps=3)  # full-length arrays, commands on 31 of 40 frames
 GOOD = {327: [EpisodeSpec(1, 30), EpisodeSpec(2, 24, short_action={"action/end": 7})],
-        390: [EpisodeSpec(5, 18), EpisodeSpec(6, 40, layout="per_arm",
+        390: [EpisodeSpec(5, 18, video_codec="libx264"), EpisodeSpec(6, 40, layout="per_arm",
                                               index={"action/end": PER_ARM_INDEX, "action/joint": PER_ARM_INDEX})]}
 BAD = {391: [EpisodeSpec(10, 20, long_action=True), EpisodeSpec(11, 20, video_frames=18),
              EpisodeSpec(12, 15, drop_video="hand_left"), EpisodeSpec(13, 12, dexterous=True),
@@ -80,10 +81,38 @@ def test_values_land_in_their_named_dimensions_in_both_layouts(converted):
     r.close()
     assert report["layouts"] == {"effector": 3, "per_arm": 1}
     per = report["per_episode"]
-    assert per["task-000390/episode-000000006"] == {"layout": "per_arm", "frames": 40,
-                                                    "uncommanded_frames": {"action/joint": 9, "action/end": 9}}
+    assert {k: per["task-000390/episode-000000006"][k] for k in ("layout", "frames", "uncommanded_frames")} == {
+        "layout": "per_arm", "frames": 40, "uncommanded_frames": {"action/joint": 9, "action/end": 9}}
     assert per["task-000327/episode-000000002"]["uncommanded_frames"] == {"action/end": 17}
-    assert per["task-000327/episode-000000001"] == {"layout": "effector", "frames": 30, "uncommanded_frames": {}}
+    assert per["task-000327/episode-000000001"]["layout"] == "effector"
+    assert per["task-000327/episode-000000001"]["uncommanded_frames"] == {}
+
+
+def _source_frames(raw, task: int, episode: int, cam: str) -> np.ndarray:
+    with av.open(str(raw / "observations" / str(task) / str(episode) / "videos" / f"{cam}_color.mp4")) as c:
+        return np.stack([f.to_ndarray(format="rgb24") for f in c.decode(video=0)])
+
+
+def test_source_av1_is_copied_frame_exact_and_other_streams_re_encoded(converted):
+    raw, store, report = converted
+    r = DatasetReader(store / NAME)
+    specs = [(t, e) for t in sorted(GOOD) for e in GOOD[t]]
+    for i, (task, spec) in enumerate(specs):
+        copied = spec.video_codec == "libsvtav1"
+        assert report["per_episode"][f"task-{task:06d}/episode-{spec.episode_id:09d}"]["copied_cameras"] == (
+            ["head", "hand_left", "hand_right"] if copied else [])
+        for cam, view in (("head", "primary"), ("hand_right", "wrist_right")):
+            src = _source_frames(raw, task, spec.episode_id, cam)
+            got = r.video_frames(i, f"observation.images.{view}", list(range(spec.frames)))
+            if copied:  # the source's own packets: decoded back bit for bit, in any order
+                assert np.array_equal(got, src), (i, cam)
+                assert np.array_equal(r.video_frames(i, f"observation.images.{view}", [spec.frames - 1, 0, 5]),
+                                      src[[spec.frames - 1, 0, 5]])
+            else:  # h264 source: re-encoded into the same AV1 stream, lossy but close
+                assert not np.array_equal(got, src) and np.abs(got.astype(int) - src).mean() < 8, (i, cam)
+    assert report["video_segments"] == {"copied": 9, "re-encoded": 3}
+    assert any("head: re-encoded, not copied: head_color.mp4 is h264 yuv420p, the store's videos are av1 yuv420p"
+               in n for n in report["notes"]["task-000390/episode-000000005"])
 
 
 def test_gripper_state_and_action_both_grow_toward_open(converted):

@@ -36,7 +36,7 @@ def test_a_real_size_per_arm_file_converts_with_named_vectors_and_commanded_mask
         assert 33e6 < np.median(np.diff(f["timestamp"][()])) < 36e6
     report = run_agibot(raw, tmp_path / "store", AgibotOptions(progress=False, cameras=(), cache=False))
     key = "task-000500/episode-000000007"
-    assert report["per_episode"][key] == {"layout": "per_arm", "frames": REAL_N,
+    assert report["per_episode"][key] == {"layout": "per_arm", "frames": REAL_N, "copied_cameras": [],
                                           "uncommanded_frames": {"action/joint": 65, "action/end": 65}}
     r = DatasetReader(tmp_path / "store" / NAME)
     cols = r.frames(0, columns=["observation.state", "action", vectors.COMMANDED])

@@ -29,6 +29,7 @@ from lola_data.store import DatasetSchema, DatasetWriter, FeatureSet
 from lola_data.store import layout as store_layout
 from lola_data.store import sidecar
 from lola_data.store.seal import seal
+from lola_data.store.video import copy_refusal
 
 NAME = "agibot_world"
 META_FILE = "agibot_episodes.jsonl"  # in the dataset's lola/ sidecar
@@ -44,6 +45,7 @@ class AgibotOptions:
     progress: bool = True
     cache: bool = True
     skip_bad: bool = False  # skipped episodes are listed in the report instead of failing the run
+    copy_video: bool = True  # copy source streams the store can take as they are; re-encode the others
 
 
 @dataclass
@@ -53,10 +55,11 @@ class EpisodeResult:
     skipped: str | None = None
     layout: str | None = None  # the proprio layout read (vectors.GRIPPERS)
     uncommanded: dict[str, int] = field(default_factory=dict)
+    copied: list[str] = field(default_factory=list)  # cameras whose source stream was copied, not re-encoded
     notes: list[str] = field(default_factory=list)
 
 
-def schema_for(release: RawRelease, first: EpisodeRef, cameras: tuple[str, ...]) -> DatasetSchema:
+def schema_for(release: RawRelease, first: EpisodeRef, cameras: tuple[str, ...], copy_video: bool = True) -> DatasetSchema:
     spec: dict = {"observation.state": {"dtype": "float32", "shape": [len(vectors.STATE_NAMES)],
                                         "names": vectors.STATE_NAMES},
                   "action": {"dtype": "float32", "shape": [len(vectors.ACTION_NAMES)], "names": vectors.ACTION_NAMES},
@@ -73,6 +76,9 @@ def schema_for(release: RawRelease, first: EpisodeRef, cameras: tuple[str, ...])
         spec[f"observation.images.{CAMERAS[cam]}"] = {"dtype": "video", "shape": shape}
     source = {"converter": "converters.agibot", "dataset": NAME, "source_path": str(release.root),
               "cameras": {cam: CAMERAS[cam] for cam in cameras}, "fps": FPS,
+              "video": ("source streams copied unchanged where the store can take them (codec, pixel format, size, "
+                        "one packet per frame in order; retimed to k / fps), the others re-encoded; the conversion "
+                        "report lists the copied cameras per episode") if copy_video else "re-encoded",
               "state_order": "arm-major, left then right: joints 1-7, gripper opening (mm), ee xyz, ee quaternion "
                              "xyzw; head yaw/pitch; waist pitch/lift; base xy + quaternion xyzw",
               "action_encoding": "absolute commands in the state's order; gripper as 1 - closedness (1 = open); "
@@ -86,8 +92,23 @@ def schema_for(release: RawRelease, first: EpisodeRef, cameras: tuple[str, ...])
     return DatasetSchema(fps=FPS, features=FeatureSet.from_dict(spec), robot_type="AgiBot_A2D", source=source)
 
 
+def _copyable(release: RawRelease, ref: EpisodeRef, writer: DatasetWriter, cameras: tuple[str, ...], frames: int,
+              notes: list[str]) -> dict[str, Path]:
+    """Video key -> source mp4 for the cameras whose stream the store can take unchanged."""
+    out = {}
+    for cam in cameras:
+        key, path = f"observation.images.{CAMERAS[cam]}", release.video(ref, cam)
+        h, w = writer.schema.features[key].shape[:2]
+        refusal = copy_refusal(path, writer.schema.fps, frames, h, w, writer.schema.video)
+        if refusal is None:
+            out[key] = path
+        else:
+            notes.append(f"{cam}: re-encoded, not copied: {refusal}")
+    return out
+
+
 def convert_episode(release: RawRelease, ref: EpisodeRef, writer: DatasetWriter, cameras: tuple[str, ...],
-                    on_episode=None) -> EpisodeResult:
+                    on_episode=None, copy_video: bool = True) -> EpisodeResult:
     res = EpisodeResult(ref.key)
     if writer.done(ref.key):
         return res
@@ -96,27 +117,31 @@ def convert_episode(release: RawRelease, ref: EpisodeRef, writer: DatasetWriter,
     except EpisodeSkip as exc:
         res.skipped = str(exc)
         return res
+    n = len(loaded.tasks)
+    segments = _copyable(release, ref, writer, cameras, n, loaded.notes) if copy_video else {}
     sidecar.stage_meta(writer.store, NAME, ref.key, loaded.meta)  # before the episode itself
     try:
-        writer.add_episode(ref.key, loaded.columns, loaded.tasks)
+        writer.add_episode(ref.key, loaded.columns, loaded.tasks, segments=segments)
     except LolaDataError as exc:  # e.g. a camera whose size differs from the dataset's
         sidecar.discard_meta(writer.store, NAME, ref.key)
         res.skipped = f"task {ref.task_id} episode {ref.episode_id}: {exc}"
         return res
-    res.frames, res.notes = len(loaded.tasks), loaded.notes
+    res.frames, res.notes = n, loaded.notes
     res.layout, res.uncommanded = loaded.layout, loaded.uncommanded
+    res.copied = [cam for cam in cameras if f"observation.images.{CAMERAS[cam]}" in segments]
     if on_episode:
         on_episode(res.frames)
     return res
 
 
-def _episode_task(root: str, ref: EpisodeRef, store: str, schema: DatasetSchema, cameras: tuple[str, ...]) -> EpisodeResult:
+def _episode_task(root: str, ref: EpisodeRef, store: str, schema: DatasetSchema, cameras: tuple[str, ...],
+                  copy_video: bool) -> EpisodeResult:
     from converters.ray_pool import maybe_die
 
     release = RawRelease(root)
     writer = DatasetWriter(Path(store), NAME, schema, threads=1, auto_seal=False)
     try:
-        return convert_episode(release, ref, writer, cameras, maybe_die)
+        return convert_episode(release, ref, writer, cameras, maybe_die, copy_video)
     finally:
         writer.close(seal_staged=False)
 
@@ -130,7 +155,7 @@ def run_agibot(src: str | Path, store: str | Path, opt: AgibotOptions) -> dict:
     refs = [ref for t in tasks for ref in release.episodes(t)]
     if not refs:
         raise AgibotError(f"{release.root}: no episodes in task(s) {', '.join(map(str, tasks))}")
-    schema = schema_for(release, refs[0], opt.cameras)
+    schema = schema_for(release, refs[0], opt.cameras, opt.copy_video)
     print(f"converting {len(refs)} AgiBot World episodes of {len(tasks)} task(s) -> {store / NAME}"
           f"{' on Ray' if opt.ray else ''}")
     results: list[EpisodeResult] = []
@@ -139,14 +164,14 @@ def run_agibot(src: str | Path, store: str | Path, opt: AgibotOptions) -> dict:
         if opt.ray:
             from converters.ray_pool import run_on_ray
 
-            jobs = [(str(release.root), r, str(store), schema, opt.cameras) for r in refs]
+            jobs = [(str(release.root), r, str(store), schema, opt.cameras, opt.copy_video) for r in refs]
             run_on_ray(_episode_task, jobs, address=opt.ray_address, workers=opt.workers,
                        on_result=lambda _a, res: (results.append(res), bar.update(1)))
             seal(store, NAME, schema)  # tasks only stage: one seal, in key order
         else:
             with DatasetWriter(store, NAME, schema) as writer:
                 for ref in refs:
-                    results.append(convert_episode(release, ref, writer, opt.cameras))
+                    results.append(convert_episode(release, ref, writer, opt.cameras, copy_video=opt.copy_video))
                     bar.update(1)
     sidecar.merge_meta(store, NAME, META_FILE)
     seconds = time.perf_counter() - t0
@@ -157,8 +182,10 @@ def run_agibot(src: str | Path, store: str | Path, opt: AgibotOptions) -> dict:
               "cameras": list(opt.cameras), "seconds": round(seconds, 3), "episodes": len(converted),
               "frames": frames, "frames_per_second": round(frames / seconds, 1) if seconds else None,
               "layouts": dict(sorted(Counter(r.layout for r in converted).items())),
-              "per_episode": {r.key: {"layout": r.layout, "frames": r.frames, "uncommanded_frames": r.uncommanded}
-                              for r in converted},
+              "per_episode": {r.key: {"layout": r.layout, "frames": r.frames, "uncommanded_frames": r.uncommanded,
+                                      "copied_cameras": r.copied} for r in converted},
+              "video_segments": {"copied": sum(len(r.copied) for r in converted),
+                                 "re-encoded": sum(len(opt.cameras) - len(r.copied) for r in converted)},
               "skipped": [{"key": r.key, "reason": r.skipped} for r in results if r.skipped],
               "notes": {r.key: r.notes for r in done if r.notes}}
     if opt.cache and (store / NAME / store_layout.INFO_PATH).exists():
@@ -166,7 +193,8 @@ def run_agibot(src: str | Path, store: str | Path, opt: AgibotOptions) -> dict:
     path = write_report(store, "agibot", report)
     layouts = ", ".join(f"{k} {v}" for k, v in report["layouts"].items()) or "none"
     print(f"{report['episodes']} episodes ({layouts}), {frames} frames in {seconds:.1f}s "
-          f"({report['frames_per_second']} frames/s); {len(report['skipped'])} skipped; report: {path}")
+          f"({report['frames_per_second']} frames/s); video segments: {report['video_segments']['copied']} copied, "
+          f"{report['video_segments']['re-encoded']} re-encoded; {len(report['skipped'])} skipped; report: {path}")
     for s in report["skipped"]:
         print(f"  skipped: {s['reason']}")
     _fail_on_skips(report["skipped"], len(refs), release, opt.skip_bad, path)

@@ -69,6 +69,7 @@ class EpisodeSpec:
     long_action: bool = False
     drop_video: str | None = None  # camera whose mp4 is left out
     video_frames: int | None = None  # write this many frames instead of `frames`
+    video_codec: str = "libsvtav1"  # as the release ships them; "libx264" for a stream the store cannot copy
     tactile: bool = False
     dexterous: bool = False
 
@@ -108,10 +109,11 @@ def _write_h5(path: Path, spec: EpisodeSpec) -> None:
             f[key] = data.astype(np.float32)
 
 
-def _write_video(path: Path, frames: np.ndarray) -> None:
+def _write_video(path: Path, frames: np.ndarray, codec: str) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
+    options = {"preset": "12", "crf": "35"} if codec == "libsvtav1" else {"preset": "ultrafast"}
     with av.open(str(path), "w") as out:
-        s = out.add_stream("libsvtav1", rate=30, options={"preset": "12", "crf": "35"})
+        s = out.add_stream(codec, rate=30, options=options)
         s.pix_fmt, s.height, s.width = "yuv420p", frames.shape[1], frames.shape[2]
         for img in frames:
             for p in s.encode(av.VideoFrame.from_ndarray(img, format="rgb24")):
@@ -142,7 +144,7 @@ def write_release(root: Path, tasks: dict[int, list[EpisodeSpec]], size: tuple[i
             for cam in cameras:
                 if cam != e.drop_video:
                     _write_video(root / "observations" / str(task_id) / str(e.episode_id) / "videos" / f"{cam}_color.mp4",
-                                 cols[f"observation.images.{cam}"])
+                                 cols[f"observation.images.{cam}"], e.video_codec)
             if e.tactile:
                 (root / "observations" / str(task_id) / str(e.episode_id) / "tactile").mkdir(parents=True, exist_ok=True)
             (root / "parameters" / str(task_id) / str(e.episode_id) / "camera").mkdir(parents=True, exist_ok=True)

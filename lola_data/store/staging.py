@@ -16,6 +16,7 @@ import os
 import shutil
 import uuid
 from concurrent.futures import ThreadPoolExecutor
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -29,7 +30,7 @@ from lola_data.errors import StoreError
 from lola_data.store import stats as st
 from lola_data.store.atomic import fsync_dir, fsync_tree
 from lola_data.store.features import FeatureSet
-from lola_data.store.video import VideoEncoding, encode_segment
+from lola_data.store.video import VideoEncoding, copy_segment, encode_segment
 
 MANIFEST = "manifest.json"
 FRAMES = "frames.parquet"
@@ -111,8 +112,12 @@ def episode_stats(features: FeatureSet, columns: dict[str, np.ndarray], length: 
 
 
 def stage_episode(root: Path, key: str, features: FeatureSet, columns: dict[str, np.ndarray], tasks: list[str],
-                  fps: int, encoding: VideoEncoding, pool: ThreadPoolExecutor) -> StagedEpisode | None:
-    """Write one validated episode under `root/episodes/`; None if that key is already staged."""
+                  fps: int, encoding: VideoEncoding, pool: ThreadPoolExecutor,
+                  segments: Mapping[str, Path] | None = None) -> StagedEpisode | None:
+    """Write one validated episode under `root/episodes/`; None if that key is already staged.
+
+    `segments` maps video keys to source files that are copied in instead of encoding the
+    frames (see `video.copy_refusal`); the frames still give the stats."""
     episodes = root / "episodes"
     final = episodes / episode_dir_name(key)
     if final.exists():
@@ -120,7 +125,9 @@ def stage_episode(root: Path, key: str, features: FeatureSet, columns: dict[str,
     tmp = episodes / f".tmp-{os.getpid()}-{uuid.uuid4().hex[:8]}"
     tmp.mkdir(parents=True)
     try:
-        videos = [pool.submit(encode_segment, columns[k], tmp / f"{k}.mp4", fps, encoding) for k in features.video_keys]
+        copies = segments or {}
+        videos = [pool.submit(copy_segment, copies[k], tmp / f"{k}.mp4", fps) if k in copies else
+                  pool.submit(encode_segment, columns[k], tmp / f"{k}.mp4", fps, encoding) for k in features.video_keys]
         stats_job = pool.submit(episode_stats, features, columns, len(tasks), fps)
         pq.write_table(_frames_table(features, columns, tasks, fps, pool), tmp / FRAMES)
         for job in videos:

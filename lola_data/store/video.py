@@ -1,11 +1,13 @@
-"""Video: encode one episode's camera stream, join episodes into one mp4 by stream copy,
-and decode frames by timestamp.
+"""Video: encode one episode's camera stream (or copy a source stream that already fits), join
+episodes into one mp4 by stream copy, and decode frames by timestamp.
 
 The writer encodes each episode once into its own small mp4 (a "segment") and, when the
 episodes are committed, remuxes segments back to back into LeRobot's concatenated files,
 shifting packet timestamps; no frame is ever decoded or re-encoded twice. Every segment of a
-camera uses the same encoder settings, so the joined file is one valid stream whose frame
-`k` of an episode sits at `from_timestamp + k / fps`, exactly as LeRobot reads it.
+camera has the same codec, pixel format and size, so the joined file is one valid stream whose
+frame `k` of an episode sits at `from_timestamp + k / fps`, exactly as LeRobot reads it. A
+source stream with that codec, format and size may be copied in as a segment instead of being
+re-encoded (`copy_segment`); its keyframe spacing and quality are then the source's.
 """
 
 from __future__ import annotations
@@ -71,6 +73,54 @@ def encode_segment(frames: np.ndarray, path: Path, fps: int, enc: VideoEncoding)
                 out.mux(packet)
         for packet in stream.encode():
             out.mux(packet)
+
+
+def copy_refusal(src: Path, fps: int, frames: int, height: int, width: int, enc: VideoEncoding) -> str | None:
+    """Why `src` cannot become a segment by packet copy (None: it can).
+
+    A copied segment must join the camera's other segments as one valid stream: the store's
+    codec and pixel format, the feature's size, `frames` packets in presentation order (no
+    reordering), and a time base that places frame k at exactly k / fps.
+    """
+    want = av.codec.Codec("libx264" if enc.vcodec == "h264" else enc.vcodec, "w").canonical_name
+    try:
+        with av.open(str(src)) as c:
+            s = c.streams.video[0]
+            codec, pix_fmt = s.codec_context.codec.canonical_name, s.codec_context.pix_fmt
+            size, tb = (s.height, s.width), s.time_base
+            pts = [p.pts for p in c.demux(s) if p.pts is not None]
+    except (av.FFmpegError, OSError, IndexError) as exc:
+        return f"{src.name} cannot be demuxed ({exc})"
+    if codec != want or pix_fmt != enc.pix_fmt:
+        return f"{src.name} is {codec} {pix_fmt}, the store's videos are {want} {enc.pix_fmt}"
+    if size != (height, width):
+        return f"{src.name} is {size[1]}x{size[0]}, the feature is {width}x{height}"
+    if len(pts) != frames:
+        return f"{src.name} has {len(pts)} packets for {frames} frames"
+    if any(b <= a for a, b in zip(pts, pts[1:])):
+        return f"{src.name} has packets out of presentation order"
+    if (Fraction(1, fps) / tb).denominator != 1:
+        return f"{src.name}: time base {tb} cannot place frames at 1/{fps} s"
+    return None
+
+
+def copy_segment(src: Path, dst: Path, fps: int) -> None:
+    """Remux the first video stream of `src` into `dst` unchanged, retimed to frame k at k / fps
+    (what re-encoding the decoded frames would give); `copy_refusal` must have accepted it."""
+    with av.open(str(src)) as inp, av.open(str(dst), "w", options={"movflags": "faststart"}) as out:
+        istream = inp.streams.video[0]
+        ostream = out.add_stream_from_template(istream, opaque=True)
+        ostream.time_base = tb = istream.time_base
+        step = int(Fraction(1, fps) / tb)
+        k = 0
+        for packet in inp.demux(istream):
+            if packet.pts is None:
+                continue
+            packet.pts = packet.dts = k * step
+            packet.duration = step
+            packet.stream = ostream
+            out.mux(packet)
+            k += 1
 
 
 def concat_segments(segments: list[Path], lengths: list[int], out_path: Path, fps: int) -> None:

@@ -1,6 +1,6 @@
 """LeRobot 0.6.1 loads a converted AgiBot World release (three 30 fps cameras, 40-d state,
-36-d action and its bool commanded mask, per-frame sub-task text, both proprio layouts) with no
-warnings and returns our values."""
+36-d action and its bool commanded mask, per-frame sub-task text, both proprio layouts, source
+AV1 copied beside a re-encoded h264 source) with no warnings and returns our values."""
 
 from __future__ import annotations
 
@@ -16,7 +16,8 @@ from lola_data.store import DatasetReader
 
 def test_lerobot_loads_a_converted_agibot_release(tmp_path, lerobot):
     index = real_index(20, first=4, gaps=2)
-    raw = write_release(tmp_path / "raw", {327: [EpisodeSpec(1, 20), EpisodeSpec(2, 16, short_action={"action/end": 5}),
+    raw = write_release(tmp_path / "raw", {327: [EpisodeSpec(1, 20), EpisodeSpec(2, 16, short_action={"action/end": 5},
+                                                                   video_codec="libx264"),
                                                  EpisodeSpec(3, 20, layout="per_arm", index={"action/joint": index})]})
     run_agibot(raw, tmp_path / "store", AgibotOptions(progress=False))
     root = tmp_path / "store" / NAME
@@ -32,3 +33,6 @@ def test_lerobot_loads_a_converted_agibot_release(tmp_path, lerobot):
     assert got["task"].tolist() == tasks and "pick up the cup" in tasks
     for view in ("primary", "wrist_left", "wrist_right"):
         assert got[f"observation.images.{view}"].shape == (56, 96, 128, 3)
+        ours = np.concatenate([r.video_frames(e, f"observation.images.{view}", list(range(n)))
+                               for e, n in enumerate((20, 16, 20))])
+        np.testing.assert_array_equal(got[f"observation.images.{view}"], ours)  # copied and re-encoded segments
