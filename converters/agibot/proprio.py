@@ -75,13 +75,20 @@ def _values(f: h5py.File, key: str, rows: int) -> np.ndarray:
     return np.asarray(f[key][()], dtype=np.float64).reshape(rows, -1)
 
 
-def _state_block(f: h5py.File, key: str, n: int, where: str, notes: list[str]) -> Block | None:
+def _present(f: h5py.File, key: str, where: str, notes: list[str], filled: str, required: str) -> int:
+    """Rows of `key`; 0 for an absent optional group (noted as `filled`), a skip for a required one."""
     m = _rows(f, key)
     if m == 0:
-        if key in vectors.OPTIONAL:
-            notes.append(f"{key} is missing or empty: zeros")
-            return None
-        raise EpisodeSkip(f"{where}: {key} is missing or empty")
+        if key not in vectors.OPTIONAL:
+            raise EpisodeSkip(f"{where}: {key} {required}")
+        notes.append(f"{key} is missing or empty: {filled}")
+    return m
+
+
+def _state_block(f: h5py.File, key: str, n: int, where: str, notes: list[str]) -> Block | None:
+    m = _present(f, key, where, notes, "zeros", "is missing or empty")
+    if m == 0:
+        return None
     if m != n:
         raise EpisodeSkip(f"{where}: {key} has {m} rows, the episode has {n} frames")
     return _values(f, key, n), np.ones(n, bool)
@@ -100,12 +107,9 @@ def _index(f: h5py.File, index_key: str, n: int, where: str) -> np.ndarray:
 def _action_block(f: h5py.File, key: str, n: int, where: str, notes: list[str],
                   uncommanded: dict[str, int]) -> Block | None:
     group = key.rsplit("/", 1)[0]
-    m = _rows(f, key)
+    m = _present(f, key, where, notes, "zeros, never commanded", "has no commands")
     if m == 0:
-        if key in vectors.OPTIONAL:
-            notes.append(f"{key} is missing or empty: zeros, never commanded")
-            return None
-        raise EpisodeSkip(f"{where}: {key} has no commands")
+        return None
     if m > n:
         raise EpisodeSkip(f"{where}: {key} has {m} rows, more than the {n} frames (corrupt)")
     values = _values(f, key, m)
