@@ -65,7 +65,8 @@ def test_a_real_size_per_arm_file_converts_with_named_vectors_and_commanded_mask
      "gripper state in neither"),
     (lambda f: (f.__delitem__("action/end/index"), f.create_dataset("action/end/index", data=[3, 2, 5])),
      "action/end/index is not increasing within [0, 12)"),
-    (lambda f: (f.__delitem__("action/joint/position"), f.create_dataset("action/joint/position", data=np.ones((4, 14)))),
+    (lambda f: (f.__delitem__("action/joint/position"),
+                f.create_dataset("action/joint/position", data=np.ones((4, 14)))),
      "action/joint/position has 4 rows and action/joint/index 9 entries for 12 frames"),
 ])
 def test_unreadable_layouts_and_indexes_are_skipped_with_the_groups_named(tmp_path, edit, reason):

@@ -59,7 +59,8 @@ class EpisodeResult:
     notes: list[str] = field(default_factory=list)
 
 
-def schema_for(release: RawRelease, first: EpisodeRef, cameras: tuple[str, ...], copy_video: bool = True) -> DatasetSchema:
+def schema_for(release: RawRelease, first: EpisodeRef, cameras: tuple[str, ...],
+               copy_video: bool = True) -> DatasetSchema:
     spec: dict = {"observation.state": {"dtype": "float32", "shape": [len(vectors.STATE_NAMES)],
                                         "names": vectors.STATE_NAMES},
                   "action": {"dtype": "float32", "shape": [len(vectors.ACTION_NAMES)], "names": vectors.ACTION_NAMES},

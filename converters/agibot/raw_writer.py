@@ -1,6 +1,7 @@
 """Generate small AgiBot World raw releases (h5py + PyAV), for the tests and the demo, in either
-proprio layout: the dataset card's (`effector`) or that of a real May 2025 file (`per_arm`). Values carry their meaning: every h5 column is `base + 0.001 * t` with a
-base unique to its (group, column), so a test can tell which source column landed where.
+proprio layout: the dataset card's (`effector`) or that of a real May 2025 file (`per_arm`).
+Values carry their meaning: every h5 column is `base + 0.001 * t` with a base unique to its
+(group, column), so a test can tell which source column landed where.
 """
 
 from __future__ import annotations
