@@ -37,7 +37,8 @@ def test_a_real_size_per_arm_file_converts_with_named_vectors_and_commanded_mask
     report = run_agibot(raw, tmp_path / "store", AgibotOptions(progress=False, cameras=(), cache=False))
     key = "task-000500/episode-000000007"
     assert report["per_episode"][key] == {"layout": "per_arm", "frames": REAL_N, "copied_cameras": [],
-                                          "uncommanded_frames": {"action/joint": 65, "action/end": 65}}
+                                          "uncommanded_frames": {"action/joint": 65, "action/end": 65},
+                                          "timestamp_hz": 29.07}  # stored at 30 fps; the report says what it was
     r = DatasetReader(tmp_path / "store" / NAME)
     cols = r.frames(0, columns=["observation.state", "action", vectors.COMMANDED])
     state, action, mask = cols["observation.state"], cols["action"], cols[vectors.COMMANDED]
@@ -77,6 +78,29 @@ def test_unreadable_layouts_and_indexes_are_skipped_with_the_groups_named(tmp_pa
     with h5py.File(h5) as f, pytest.raises(EpisodeSkip, match="task 500 episode 1: ") as exc:
         read_proprio(f, "task 500 episode 1", 500)
     assert reason in str(exc.value)
+
+
+def test_an_empty_index_beside_a_full_length_array_is_said_not_silent(tmp_path):
+    _, h5 = _h5(tmp_path, EpisodeSpec(1, 12, layout="per_arm"))
+    with h5py.File(h5, "a") as f:
+        f["action/end/index"] = np.zeros((0,), np.int64)
+    with h5py.File(h5) as f:
+        p = read_proprio(f, "task 500 episode 1", 500)
+    assert p.commanded[:, :-2].all() and p.uncommanded == {}  # all but the base velocity (no such group)
+    assert "action/end/index is empty: every frame of the full-length action/end arrays counts as commanded" in p.notes
+
+
+def test_a_release_mixing_both_layouts_converts_every_episode_with_no_flags(tmp_path, capsys):
+    index = real_index(30, first=4, gaps=2)
+    raw = write_release(tmp_path / "raw", {327: [EpisodeSpec(1, 20)],
+                                           390: [EpisodeSpec(2, 30, layout="per_arm", index={"action/end": index})]},
+                        cameras=("head",))
+    assert main(["convert", "agibot", str(raw), "--out", str(tmp_path / "s"), "--cameras", "head", "--no-cache"]) == 0
+    assert "2 episodes (effector 1, per_arm 1), 50 frames" in capsys.readouterr().out
+    r = DatasetReader(tmp_path / "s" / NAME)
+    mask = r.frames(1, columns=[vectors.COMMANDED])[vectors.COMMANDED]
+    assert np.array_equal(mask[:, vectors.ACTION_NAMES.index("left_ee_x")], np.isin(np.arange(30), index))
+    assert mask[:, vectors.ACTION_NAMES.index("left_joint_1")].all() and r.num_episodes == 2
 
 
 def _bad_release(tmp_path):

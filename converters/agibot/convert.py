@@ -56,6 +56,7 @@ class EpisodeResult:
     layout: str | None = None  # the proprio layout read (vectors.GRIPPERS)
     uncommanded: dict[str, int] = field(default_factory=dict)
     copied: list[str] = field(default_factory=list)  # cameras whose source stream was copied, not re-encoded
+    timestamp_hz: float | None = None  # the rate the source's /timestamp implies (time is frame_index / 30)
     notes: list[str] = field(default_factory=list)
 
 
@@ -128,7 +129,7 @@ def convert_episode(release: RawRelease, ref: EpisodeRef, writer: DatasetWriter,
         res.skipped = f"task {ref.task_id} episode {ref.episode_id}: {exc}"
         return res
     res.frames, res.notes = n, loaded.notes
-    res.layout, res.uncommanded = loaded.layout, loaded.uncommanded
+    res.layout, res.uncommanded, res.timestamp_hz = loaded.layout, loaded.uncommanded, loaded.timestamp_hz
     res.copied = [cam for cam in cameras if f"observation.images.{CAMERAS[cam]}" in segments]
     if on_episode:
         on_episode(res.frames)
@@ -184,7 +185,8 @@ def run_agibot(src: str | Path, store: str | Path, opt: AgibotOptions) -> dict:
               "frames": frames, "frames_per_second": round(frames / seconds, 1) if seconds else None,
               "layouts": dict(sorted(Counter(r.layout for r in converted).items())),
               "per_episode": {r.key: {"layout": r.layout, "frames": r.frames, "uncommanded_frames": r.uncommanded,
-                                      "copied_cameras": r.copied} for r in converted},
+                                      "copied_cameras": r.copied, "timestamp_hz": r.timestamp_hz}
+                              for r in converted},
               "video_segments": {"copied": sum(len(r.copied) for r in converted),
                                  "re-encoded": sum(len(opt.cameras) - len(r.copied) for r in converted)},
               "skipped": [{"key": r.key, "reason": r.skipped} for r in results if r.skipped],

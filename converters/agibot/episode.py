@@ -29,6 +29,7 @@ class Loaded:
     meta: dict
     layout: str
     uncommanded: dict[str, int] = field(default_factory=dict)  # action group -> frames without a command
+    timestamp_hz: float | None = None
     notes: list[str] = field(default_factory=list)
 
 
@@ -82,5 +83,5 @@ def load_episode(release: RawRelease, ref: EpisodeRef, cameras: tuple[str, ...])
     meta = {"task_id": ref.task_id, "episode_id": ref.episode_id, "task_name": ref.meta.get("task_name"),
             "init_scene_text": ref.meta.get("init_scene_text"),
             "segments": (ref.meta.get("label_info") or {}).get("action_config") or [],
-            "proprio_layout": p.layout, "uncommanded_frames": p.uncommanded}
-    return Loaded(columns, frame_tasks(ref.meta, n, notes), meta, p.layout, p.uncommanded, notes)
+            "proprio_layout": p.layout, "uncommanded_frames": p.uncommanded, "timestamp_hz": p.timestamp_hz}
+    return Loaded(columns, frame_tasks(ref.meta, n, notes), meta, p.layout, p.uncommanded, p.timestamp_hz, notes)

@@ -10,7 +10,8 @@
   `commanded` is False there, so a consumer can mask those frames out of the loss.
 - More rows than frames, an index outside the episode or not increasing, or rows matching
   neither N nor the index: corrupt, skipped.
-- `/timestamp` is not read: time is frame_index / 30.
+- `/timestamp` does not set time (frame_index / 30 does); its median rate is reported per
+  episode, since it is unreliable in some releases (60 Hz stamps) and ~29 Hz in others.
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ class Proprio:
     action: np.ndarray  # float32 [N, 36]
     commanded: np.ndarray  # bool [N, 36]
     uncommanded: dict[str, int] = field(default_factory=dict)  # action group -> frames without a command
+    timestamp_hz: float | None = None  # what `/timestamp` says (not used for time: see the module doc)
     notes: list[str] = field(default_factory=list)
 
 
@@ -118,6 +120,9 @@ def _action_block(f: h5py.File, key: str, n: int, where: str, notes: list[str],
     if k == 0:
         if m < n:
             raise EpisodeSkip(f"{where}: {key} has {m} of {n} rows and no {index_key} to place them")
+        if index_key in f and group not in uncommanded:
+            notes.append(f"{index_key} is empty: every frame of the full-length {group} arrays counts as commanded")
+            uncommanded[group] = 0
         return values, np.ones(n, bool)
     index = _index(f, index_key, n, where)
     if m == n:
@@ -177,4 +182,14 @@ def read_proprio(f: h5py.File, where: str, task_id: int) -> Proprio:
     action, commanded = _vector(vectors.ACTION[layout], n, where,
                                 lambda k: _action_block(f, k, n, where, notes, uncommanded))
     _gripper_check(state, action, notes)
-    return Proprio(layout, state, action, commanded, uncommanded, notes)
+    return Proprio(layout, state, action, commanded, {g: c for g, c in uncommanded.items() if c},
+                   _timestamp_hz(f), notes)
+
+
+def _timestamp_hz(f: h5py.File) -> float | None:
+    """The median frame rate `/timestamp` (ns) implies; None without two increasing stamps."""
+    if _rows(f, "timestamp") < 2:
+        return None
+    steps = np.diff(np.asarray(f["timestamp"][()], dtype=np.float64).reshape(-1))
+    step = float(np.median(steps))
+    return round(1e9 / step, 2) if step > 0 else None
