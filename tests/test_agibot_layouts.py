@@ -80,6 +80,20 @@ def test_unreadable_layouts_and_indexes_are_skipped_with_the_groups_named(tmp_pa
     assert reason in str(exc.value)
 
 
+def test_empty_card_groups_do_not_hide_per_arm_grippers_and_1d_grippers_read(tmp_path):
+    _, h5 = _h5(tmp_path, EpisodeSpec(1, 12, layout="per_arm"))
+    with h5py.File(h5, "a") as f:
+        for side in ("state", "action"):
+            f[f"{side}/effector/position"] = np.zeros((0,), np.float32)  # the card's group, present but empty
+        left = f["state/left_effector/position"][:, 0]
+        del f["state/left_effector/position"]
+        f["state/left_effector/position"] = left  # [N] instead of [N, 1]
+    with h5py.File(h5) as f:
+        p = read_proprio(f, "task 500 episode 1", 500)
+    assert p.layout == "per_arm"
+    assert np.array_equal(p.state[:, vectors.STATE_NAMES.index("left_gripper_opening_mm")], left)
+
+
 def test_an_empty_index_beside_a_full_length_array_is_said_not_silent(tmp_path):
     _, h5 = _h5(tmp_path, EpisodeSpec(1, 12, layout="per_arm"))
     with h5py.File(h5, "a") as f:
