@@ -4,12 +4,15 @@ One job per episode, keyed `task-<id>/episode-<id>`, so a re-run skips what is a
 or staged and the episode order is (task, episode) whatever ran the jobs. Episodes that
 cannot be converted are skipped with their reason in the report (STORE/.reports/); the
 per-episode task name, scene text and sub-task segments go to the dataset's
-`lola/agibot_episodes.jsonl`.
+`lola/agibot_episodes.jsonl`. A run that skips every episode fails; one that skips some fails
+too unless `skip_bad` accepts the skips (the converted episodes stay in the store either way).
 """
 
 from __future__ import annotations
 
+import re
 import time
+from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -26,6 +29,7 @@ from lola_data.store import DatasetSchema, DatasetWriter, FeatureSet
 from lola_data.store import layout as store_layout
 from lola_data.store import sidecar
 from lola_data.store.seal import seal
+from lola_data.store.video import copy_refusal
 
 NAME = "agibot_world"
 META_FILE = "agibot_episodes.jsonl"  # in the dataset's lola/ sidecar
@@ -40,6 +44,8 @@ class AgibotOptions:
     workers: int = 2
     progress: bool = True
     cache: bool = True
+    skip_bad: bool = False  # skipped episodes are listed in the report instead of failing the run
+    copy_video: bool = True  # copy source streams the store can take as they are; re-encode the others
 
 
 @dataclass
@@ -47,13 +53,20 @@ class EpisodeResult:
     key: str
     frames: int = 0
     skipped: str | None = None
+    layout: str | None = None  # the proprio layout read (vectors.GRIPPERS)
+    uncommanded: dict[str, int] = field(default_factory=dict)
+    copied: list[str] = field(default_factory=list)  # cameras whose source stream was copied, not re-encoded
+    timestamp_hz: float | None = None  # the rate the source's /timestamp implies (time is frame_index / 30)
     notes: list[str] = field(default_factory=list)
 
 
-def schema_for(release: RawRelease, first: EpisodeRef, cameras: tuple[str, ...]) -> DatasetSchema:
+def schema_for(release: RawRelease, first: EpisodeRef, cameras: tuple[str, ...],
+               copy_video: bool = True) -> DatasetSchema:
     spec: dict = {"observation.state": {"dtype": "float32", "shape": [len(vectors.STATE_NAMES)],
                                         "names": vectors.STATE_NAMES},
-                  "action": {"dtype": "float32", "shape": [len(vectors.ACTION_NAMES)], "names": vectors.ACTION_NAMES}}
+                  "action": {"dtype": "float32", "shape": [len(vectors.ACTION_NAMES)], "names": vectors.ACTION_NAMES},
+                  vectors.COMMANDED: {"dtype": "bool", "shape": [len(vectors.ACTION_NAMES)],
+                                      "names": vectors.ACTION_NAMES}}
     for cam in cameras:
         path = release.video(first, cam)
         try:
@@ -65,16 +78,39 @@ def schema_for(release: RawRelease, first: EpisodeRef, cameras: tuple[str, ...])
         spec[f"observation.images.{CAMERAS[cam]}"] = {"dtype": "video", "shape": shape}
     source = {"converter": "converters.agibot", "dataset": NAME, "source_path": str(release.root),
               "cameras": {cam: CAMERAS[cam] for cam in cameras}, "fps": FPS,
+              "video": ("source streams copied unchanged where the store can take them (codec, pixel format, size, "
+                        "one packet per frame in order; retimed to k / fps), the others re-encoded; the conversion "
+                        "report lists the copied cameras per episode") if copy_video else "re-encoded",
               "state_order": "arm-major, left then right: joints 1-7, gripper opening (mm), ee xyz, ee quaternion "
                              "xyzw; head yaw/pitch; waist pitch/lift; base xy + quaternion xyzw",
               "action_encoding": "absolute commands in the state's order; gripper as 1 - closedness (1 = open); "
                                  "base as forward velocity and yaw rate",
+              "commanded_frames": f"{vectors.COMMANDED}: False where that dimension's control source sent no "
+                                  "command on the frame (action/<group>/index); the action there holds the last "
+                                  "command, the first one before any",
+              "proprio_layouts": {name: sorted({f"state/{k}" for k, _ in arms.values()})
+                                  for name, arms in vectors.GRIPPERS.items()},
               "episode_meta": f"lola/{META_FILE}"}
     return DatasetSchema(fps=FPS, features=FeatureSet.from_dict(spec), robot_type="AgiBot_A2D", source=source)
 
 
+def _copyable(release: RawRelease, ref: EpisodeRef, writer: DatasetWriter, cameras: tuple[str, ...], frames: int,
+              notes: list[str]) -> dict[str, Path]:
+    """Video key -> source mp4 for the cameras whose stream the store can take unchanged."""
+    out = {}
+    for cam in cameras:
+        key, path = f"observation.images.{CAMERAS[cam]}", release.video(ref, cam)
+        h, w = writer.schema.features[key].shape[:2]
+        refusal = copy_refusal(path, writer.schema.fps, frames, h, w, writer.schema.video)
+        if refusal is None:
+            out[key] = path
+        else:
+            notes.append(f"{cam}: re-encoded, not copied: {refusal}")
+    return out
+
+
 def convert_episode(release: RawRelease, ref: EpisodeRef, writer: DatasetWriter, cameras: tuple[str, ...],
-                    on_episode=None) -> EpisodeResult:
+                    on_episode=None, copy_video: bool = True) -> EpisodeResult:
     res = EpisodeResult(ref.key)
     if writer.done(ref.key):
         return res
@@ -83,26 +119,31 @@ def convert_episode(release: RawRelease, ref: EpisodeRef, writer: DatasetWriter,
     except EpisodeSkip as exc:
         res.skipped = str(exc)
         return res
+    n = len(loaded.tasks)
+    segments = _copyable(release, ref, writer, cameras, n, loaded.notes) if copy_video else {}
     sidecar.stage_meta(writer.store, NAME, ref.key, loaded.meta)  # before the episode itself
     try:
-        writer.add_episode(ref.key, loaded.columns, loaded.tasks)
+        writer.add_episode(ref.key, loaded.columns, loaded.tasks, segments=segments)
     except LolaDataError as exc:  # e.g. a camera whose size differs from the dataset's
         sidecar.discard_meta(writer.store, NAME, ref.key)
         res.skipped = f"task {ref.task_id} episode {ref.episode_id}: {exc}"
         return res
-    res.frames, res.notes = len(loaded.tasks), loaded.notes
+    res.frames, res.notes = n, loaded.notes
+    res.layout, res.uncommanded, res.timestamp_hz = loaded.layout, loaded.uncommanded, loaded.timestamp_hz
+    res.copied = [cam for cam in cameras if f"observation.images.{CAMERAS[cam]}" in segments]
     if on_episode:
         on_episode(res.frames)
     return res
 
 
-def _episode_task(root: str, ref: EpisodeRef, store: str, schema: DatasetSchema, cameras: tuple[str, ...]) -> EpisodeResult:
+def _episode_task(root: str, ref: EpisodeRef, store: str, schema: DatasetSchema, cameras: tuple[str, ...],
+                  copy_video: bool) -> EpisodeResult:
     from converters.ray_pool import maybe_die
 
     release = RawRelease(root)
     writer = DatasetWriter(Path(store), NAME, schema, threads=1, auto_seal=False)
     try:
-        return convert_episode(release, ref, writer, cameras, maybe_die)
+        return convert_episode(release, ref, writer, cameras, maybe_die, copy_video)
     finally:
         writer.close(seal_staged=False)
 
@@ -116,7 +157,7 @@ def run_agibot(src: str | Path, store: str | Path, opt: AgibotOptions) -> dict:
     refs = [ref for t in tasks for ref in release.episodes(t)]
     if not refs:
         raise AgibotError(f"{release.root}: no episodes in task(s) {', '.join(map(str, tasks))}")
-    schema = schema_for(release, refs[0], opt.cameras)
+    schema = schema_for(release, refs[0], opt.cameras, opt.copy_video)
     print(f"converting {len(refs)} AgiBot World episodes of {len(tasks)} task(s) -> {store / NAME}"
           f"{' on Ray' if opt.ray else ''}")
     results: list[EpisodeResult] = []
@@ -125,29 +166,58 @@ def run_agibot(src: str | Path, store: str | Path, opt: AgibotOptions) -> dict:
         if opt.ray:
             from converters.ray_pool import run_on_ray
 
-            jobs = [(str(release.root), r, str(store), schema, opt.cameras) for r in refs]
+            jobs = [(str(release.root), r, str(store), schema, opt.cameras, opt.copy_video) for r in refs]
             run_on_ray(_episode_task, jobs, address=opt.ray_address, workers=opt.workers,
                        on_result=lambda _a, res: (results.append(res), bar.update(1)))
             seal(store, NAME, schema)  # tasks only stage: one seal, in key order
         else:
             with DatasetWriter(store, NAME, schema) as writer:
                 for ref in refs:
-                    results.append(convert_episode(release, ref, writer, opt.cameras))
+                    results.append(convert_episode(release, ref, writer, opt.cameras, copy_video=opt.copy_video))
                     bar.update(1)
     sidecar.merge_meta(store, NAME, META_FILE)
     seconds = time.perf_counter() - t0
     done = [r for r in results if not r.skipped]
     frames = sum(r.frames for r in done)
+    converted = [r for r in done if r.frames]
     report = {"src": str(release.root), "store": str(store), "dataset": NAME, "ray": opt.ray,
-              "cameras": list(opt.cameras), "seconds": round(seconds, 3), "episodes": sum(1 for r in done if r.frames),
+              "cameras": list(opt.cameras), "seconds": round(seconds, 3), "episodes": len(converted),
               "frames": frames, "frames_per_second": round(frames / seconds, 1) if seconds else None,
+              "layouts": dict(sorted(Counter(r.layout for r in converted).items())),
+              "per_episode": {r.key: {"layout": r.layout, "frames": r.frames, "uncommanded_frames": r.uncommanded,
+                                      "copied_cameras": r.copied, "timestamp_hz": r.timestamp_hz}
+                              for r in converted},
+              "video_segments": {"copied": sum(len(r.copied) for r in converted),
+                                 "re-encoded": sum(len(opt.cameras) - len(r.copied) for r in converted)},
               "skipped": [{"key": r.key, "reason": r.skipped} for r in results if r.skipped],
               "notes": {r.key: r.notes for r in done if r.notes}}
     if opt.cache and (store / NAME / store_layout.INFO_PATH).exists():
         build_store_cache(store, [NAME], progress=opt.progress)
     path = write_report(store, "agibot", report)
-    print(f"{report['episodes']} episodes, {frames} frames in {seconds:.1f}s ({report['frames_per_second']} frames/s); "
-          f"{len(report['skipped'])} skipped; report: {path}")
+    layouts = ", ".join(f"{k} {v}" for k, v in report["layouts"].items()) or "none"
+    print(f"{report['episodes']} episodes ({layouts}), {frames} frames in {seconds:.1f}s "
+          f"({report['frames_per_second']} frames/s); video segments: {report['video_segments']['copied']} copied, "
+          f"{report['video_segments']['re-encoded']} re-encoded; {len(report['skipped'])} skipped; report: {path}")
     for s in report["skipped"]:
         print(f"  skipped: {s['reason']}")
+    _fail_on_skips(report["skipped"], len(refs), release, opt.skip_bad, path)
     return report
+
+
+def skip_summary(skipped: list[dict]) -> str:
+    """The skip reasons grouped by kind (episode ids and counts folded), most frequent first."""
+    kinds = Counter(re.sub(r"\b\d+\b", "N", s["reason"].split(": ", 1)[-1]) for s in skipped)
+    shown = [f"{n} x {kind}" for kind, n in kinds.most_common(3)]
+    more = len(kinds) - len(shown)
+    return "; ".join(shown) + (f"; {more} more kind(s)" if more > 0 else "")
+
+
+def _fail_on_skips(skipped: list[dict], total: int, release: RawRelease, skip_bad: bool, report: Path) -> None:
+    if not skipped or (skip_bad and len(skipped) < total):
+        return
+    if len(skipped) == total:
+        raise AgibotError(f"{release.root}: every one of the {total} episode(s) was skipped, nothing converted "
+                          f"({skip_summary(skipped)}; first: {skipped[0]['reason']}; report: {report})")
+    raise AgibotError(f"{release.root}: {len(skipped)} of {total} episodes skipped ({skip_summary(skipped)}; first: "
+                      f"{skipped[0]['reason']}); the others are converted; --skip-bad accepts the skips "
+                      f"(report: {report})")
