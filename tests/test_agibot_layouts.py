@@ -151,3 +151,29 @@ def test_partial_skips_fail_unless_skip_bad_accepts_them(tmp_path, capsys):
     assert main([*args, "--skip-bad"]) == 0
     assert "0 episodes (none), 0 frames" in capsys.readouterr().out  # resumed: nothing left to convert
     validate_store(store)
+
+
+def test_uncommanded_action_values_are_masked_in_the_stream(tmp_path):
+    """A held command is a real value in the store, but no training target: action_mask is False there."""
+    from lola_data.cache import build_store_cache
+    from lola_data.stream.loader import StreamPlan
+    from stream_helpers import spec_text
+
+    index = real_index(30, first=4, gaps=2)
+    raw = write_release(tmp_path / "raw", {390: [EpisodeSpec(2, 30, layout="per_arm", index={"action/end": index})]},
+                        cameras=("head",))
+    store = tmp_path / "s"
+    run_agibot(raw, store, AgibotOptions(cameras=("head",), cache=False))
+    build_store_cache(store, progress=False)
+    spec = tmp_path / "spec.yaml"
+    spec.write_text(spec_text([{"name": NAME, "weight": 1}], views=["primary"],
+                              action_horizon=4, state_width=48, action_width=48))
+    plan = StreamPlan(store, spec)
+    b = plan.assembler.batch(plan.schedule.rows(0))
+    ee_x = vectors.ACTION_NAMES.index("left_ee_x")
+    joint = vectors.ACTION_NAMES.index("left_joint_1")
+    for i in range(len(b["instruction"])):
+        t = int(b["frame_index"][i])
+        n = min(4, 30 - t)
+        assert b["action_mask"][i, :n, ee_x].tolist() == np.isin(np.arange(t, t + n), index).tolist()
+        assert b["action_mask"][i, :n, joint].all()

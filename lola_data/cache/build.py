@@ -97,6 +97,11 @@ def _write(reader: DatasetReader, tmp: Path, opt: layout.CacheOptions, progress:
     state = np.lib.format.open_memmap(tmp / "state.npy", "w+", np.float32, (frames, dims["observation.state"]))
     action = np.lib.format.open_memmap(tmp / "action.npy", "w+", np.float32, (frames, dims["action"]))
     task_index = np.lib.format.open_memmap(tmp / "task_index.npy", "w+", np.int32, (frames,))
+    # Which action values were really commanded (AgiBot holds the last command elsewhere): the
+    # stream masks the rest out of the loss.
+    commanded = None
+    if layout.COMMANDED_KEY in reader.features:
+        commanded = np.lib.format.open_memmap(tmp / layout.COMMANDED_FILE, "w+", np.bool_, (frames, dims["action"]))
 
     own = {cam: DatasetReader(reader.root) for cam in cams}  # readers keep LRUs: one per thread
 
@@ -105,7 +110,7 @@ def _write(reader: DatasetReader, tmp: Path, opt: layout.CacheOptions, progress:
         for size in opt.renditions(cam):
             writers[cam, size].write(np.stack([fit(img, size, opt.resize) for img in imgs]))
 
-    numeric = ["task_index"] + [k for k, d in dims.items() if d]
+    numeric = ["task_index"] + [k for k, d in dims.items() if d] + ([layout.COMMANDED_KEY] if commanded is not None else [])
     with ThreadPoolExecutor(max(1, min(4, len(cams)))) as pool:  # PyAV and OpenCV release the GIL
         for e in tqdm(range(episodes), desc=f"cache {reader.name}", unit="ep", disable=not progress):
             start, length = (int(x) for x in rows[e])
@@ -118,13 +123,15 @@ def _write(reader: DatasetReader, tmp: Path, opt: layout.CacheOptions, progress:
                 state[start:start + length] = cols["observation.state"]
             if dims["action"]:
                 action[start:start + length] = cols["action"]
+            if commanded is not None:
+                commanded[start:start + length] = cols[layout.COMMANDED_KEY]
             for f in futures:
                 f.result()
     for r in own.values():
         r.close()
     for w in writers.values():
         w.close()
-    for arr in (state, action, task_index):
+    for arr in (state, action, task_index) + ((commanded,) if commanded is not None else ()):
         arr.flush()
     # The writer refuses NaN/inf; an edit after conversion may not. The stream masks them (fill audit).
     non_finite = {k: int(np.count_nonzero(~np.isfinite(a))) for k, a in (("observation.state", state), ("action", action))}

@@ -6,6 +6,7 @@
   episodes.npy             int64 [E, 2]: first global frame row and length of each episode
   state.npy, action.npy    float32 [F, D] (raw, unnormalized), F = frames of the dataset
   task_index.npy           int32 [F]
+  action_commanded.npy     bool [F, Da], only for datasets with `action.commanded` (False: a held value)
   <camera>.<size>.u8.npy   uint8 [F, 3, size, size], channel-first, memory-mapped   (format "raw")
   <camera>.<size>.jpg      concatenated JPEGs + <camera>.<size>.jpg.idx.npy offsets [F + 1] (format "jpeg")
 """
@@ -21,6 +22,8 @@ CACHE_DIR = f"{store_layout.SIDECAR_DIR}/cache"
 MANIFEST = "manifest.json"
 VERSION = 3  # bumped whenever the files or manifest change
 FORMATS = ("raw", "jpeg")
+COMMANDED_KEY = "action.commanded"
+COMMANDED_FILE = "action_commanded.npy"
 
 
 @dataclass(frozen=True)

@@ -56,11 +56,13 @@ class SampleCache:
         self.state = np.load(self.dir / "state.npy", mmap_mode="r")
         self.action = np.load(self.dir / "action.npy", mmap_mode="r")
         self.task_index = np.load(self.dir / "task_index.npy", mmap_mode="r")
+        commanded = self.dir / layout.COMMANDED_FILE
+        self.commanded = np.load(commanded, mmap_mode="r") if commanded.exists() else None
         self._raw: dict[tuple[str, int], np.ndarray] = {}
         self._jpeg: dict[tuple[str, int], tuple[int, np.ndarray]] = {}
 
     def __getstate__(self) -> dict:  # memory maps and file descriptors are re-opened in the child
-        return {k: v for k, v in self.__dict__.items() if k not in ("state", "action", "task_index", "_raw", "_jpeg")}
+        return {k: v for k, v in self.__dict__.items() if k not in ("state", "action", "task_index", "commanded", "_raw", "_jpeg")}
 
     def __setstate__(self, d: dict) -> None:
         self.__dict__.update(d)

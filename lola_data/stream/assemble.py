@@ -100,7 +100,7 @@ class Assembler:
         o["actions"][b] = 0
         o["actions"][b, :n, :da] = src.action_norm.normalize(cache.action[row:row + n])
         o["action_mask"][b] = False
-        o["action_mask"][b, :n, :da] = True
+        o["action_mask"][b, :n, :da] = True if cache.commanded is None else cache.commanded[row:row + n]
         # A NaN or inf never reaches a batch: the value becomes a masked 0 and is counted.
         o["non_finite"][b] = _mask_non_finite(o["state"][b], o["state_mask"][b]) + \
             _mask_non_finite(o["actions"][b], o["action_mask"][b])
