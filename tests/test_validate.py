@@ -25,7 +25,7 @@ def _edit_json(path, fn):
 
 
 def test_clean_dataset_passes(ds):
-    assert validate_dataset(ds) == {"episodes": 3, "frames": 18, "tasks": 5}
+    assert validate_dataset(ds) == {"episodes": 3, "frames": 18, "tasks": 5, "cache": "absent"}
 
 
 def test_total_frames_mismatch(ds):
