@@ -56,3 +56,22 @@ def fixture_dataset(root: Path, name: str, episodes: int = 2, steps: int = 3, sh
     return write_rlds(root, SPEC_STEM.get(name, name), "0.1.0", features,
                       {"train": [made[i:i + per] for i in range(0, episodes, per)]},
                       **({"template": template} if template else {}))
+
+
+def numeric_step_keys(features) -> dict[str, tuple[tuple[int, ...], np.dtype]]:
+    """Every tensor of a step that is neither an image nor text: key path below `steps/` ->
+    (shape, dtype), paths joined with "/" as tfds flattens them."""
+    import tensorflow_datasets as tfds
+
+    out: dict[str, tuple[tuple[int, ...], np.dtype]] = {}
+
+    def walk(feat, path: str) -> None:
+        if isinstance(feat, tfds.features.FeaturesDict):
+            for k, v in feat.items():
+                walk(v, f"{path}/{k}" if path else k)
+        elif not isinstance(feat, (tfds.features.Image, tfds.features.Text)) and feat.np_dtype != object:
+            out[path] = (tuple(feat.shape), np.dtype(feat.np_dtype))
+
+    walk(features["steps"].feature, "")
+    return out
+

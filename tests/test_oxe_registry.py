@@ -7,7 +7,7 @@ import pytest
 
 from converters.oxe.convert import OxeOptions, run_oxe
 from converters.oxe.registry import Registry, RegistryError
-from converters.oxe.standardize import ACTION_NAMES
+from converters.oxe.action_encodings import ACTION_ENCODINGS
 from helpers import psnr
 from lola_data.store import DatasetReader, validate_dataset
 from oxe_helpers import NAMES, fixture_dataset, instruction, smooth_image, spec_path
@@ -30,7 +30,8 @@ def test_registry_entry_converts_its_fixture(tmp_path, name):
     r = DatasetReader(root)
     assert r.fps == recipe.store_fps
     assert set(r.features.video_keys) == {f"observation.images.{slot}" for slot in recipe.cameras}
-    assert r.features["action"].shape == (7,) and r.features["action"].names == ACTION_NAMES
+    assert r.features["action"].shape == (7,)
+    assert r.features["action"].names == list(ACTION_ENCODINGS[recipe.action_encoding].names)
     if recipe.state_names:
         assert r.features["observation.state"].names == list(recipe.state_names)
         assert r.features["observation.state"].shape == (len(recipe.state_names),)

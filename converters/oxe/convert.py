@@ -15,9 +15,10 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from converters.oxe.action_encodings import ACTION_ENCODINGS
 from converters.oxe.registry import Recipe, Registry, RegistryError
 from converters.oxe.rlds import DecodeError, RldsDataset, RldsError, Shard, is_dataset_dir
-from converters.oxe.standardize import ACTION_NAMES, EpisodeError, standardize
+from converters.oxe.standardize import EpisodeError, standardize
 from converters.oxe.tfrecord import RecordError
 from converters.report import write_report
 from lola_data.cache import build_store_cache
@@ -100,12 +101,13 @@ def schema_for(recipe: Recipe, rlds: RldsDataset) -> DatasetSchema:
     if recipe.state_names:
         spec["observation.state"] = {"dtype": "float32", "shape": [len(recipe.state_names)],
                                      "names": list(recipe.state_names)}
-    spec["action"] = {"dtype": "float32", "shape": [7], "names": ACTION_NAMES}
+    encoding = ACTION_ENCODINGS[recipe.action_encoding]
+    spec["action"] = {"dtype": "float32", "shape": [7], "names": list(encoding.names)}
     for slot, key in recipe.cameras.items():
         spec[f"observation.images.{slot}"] = {"dtype": "video", "shape": list(obs[key].shape)}
     source = {"converter": "converters.oxe", "dataset": recipe.name, "tfds_name": rlds.name, "version": rlds.version,
               "source_path": str(rlds.path), "cameras": recipe.cameras, "depth_not_converted": list(recipe.depth),
-              "action_encoding": "delta EEF xyz + rpy + gripper (absolute, 1 = open), Octo/OpenVLA standardization",
+              "action_encoding": recipe.action_encoding, "action_encoding_meaning": encoding.meaning,
               "registry_entry": recipe.raw, "doubt": recipe.doubt}
     if recipe.fps != recipe.store_fps:
         source["true_fps"] = recipe.fps  # frames kept as recorded; the sampler's seconds use this rate

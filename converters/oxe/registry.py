@@ -10,6 +10,7 @@ from pathlib import Path
 
 import yaml
 
+from converters.oxe.action_encodings import ACTION_ENCODINGS
 from lola_data.errors import LolaDataError
 
 REGISTRY_PATH = Path(__file__).with_name("registry.yaml")
@@ -70,6 +71,7 @@ class Recipe:
     state: tuple[Part, ...]
     state_names: tuple[str, ...]
     action: tuple[Part, ...]
+    action_encoding: str
     gripper: tuple[str, ...] = ()
     relabel: str | None = None
     keep_if: str | None = None
@@ -87,8 +89,8 @@ class Recipe:
 
 def _recipe(name: str, d: dict) -> Recipe:
     where = f"{REGISTRY_PATH.name}: {name}"
-    known = {"aliases", "fps", "cameras", "bgr", "depth", "language", "state", "action", "gripper", "relabel",
-             "keep_if", "doubt"}
+    known = {"aliases", "fps", "cameras", "bgr", "depth", "language", "state", "action", "action_encoding", "gripper",
+             "relabel", "keep_if", "doubt"}
     unknown = set(d) - known
     if unknown:
         raise RegistryError(f"{where}: unknown field(s) {', '.join(sorted(unknown))}")
@@ -98,13 +100,17 @@ def _recipe(name: str, d: dict) -> Recipe:
     ops = tuple(d.get("gripper") or ())
     if set(ops) - set(GRIPPER_OPS):
         raise RegistryError(f"{where}: unknown gripper operation in {list(ops)} (known: {', '.join(GRIPPER_OPS)})")
+    encoding = d.get("action_encoding")
+    if encoding not in ACTION_ENCODINGS:
+        raise RegistryError(f"{where}: action_encoding must be one of {', '.join(ACTION_ENCODINGS)}, got {encoding!r}")
     state = d.get("state") or {"parts": [], "names": []}
     lang = d.get("language") or {}
     return Recipe(name=name, fps=float(d["fps"]), cameras=cams, language_key=lang.get("key", "language_instruction"),
                   language_codepoints=bool(lang.get("codepoints", False)),
                   state=tuple(Part.parse(p, f"{where} state") for p in state.get("parts", [])),
                   state_names=tuple(state.get("names", [])),
-                  action=tuple(Part.parse(p, f"{where} action") for p in d["action"]), gripper=ops,
+                  action=tuple(Part.parse(p, f"{where} action") for p in d["action"]), action_encoding=encoding,
+                  gripper=ops,
                   relabel=d.get("relabel"), keep_if=d.get("keep_if"), bgr=tuple(d.get("bgr") or ()),
                   depth=tuple(d.get("depth") or ()), aliases=tuple(d.get("aliases") or ()), doubt=d.get("doubt"),
                   raw=d)

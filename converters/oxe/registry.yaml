@@ -9,6 +9,8 @@
 #   language   where the instruction lives: a step key, and `codepoints` when it is int32 UTF-8 bytes
 #   state      parts concatenated into observation.state, and one name per dimension
 #   action     parts concatenated into the 7-d target [dx, dy, dz, droll, dpitch, dyaw, gripper]
+#   action_encoding  what the 7 numbers are, as the source documents them: a name from
+#              converters/oxe/action_encodings.py (gives the stored action names)
 #   gripper    operations on the last action dim, in order: binarize, rel2abs, invert, clip
 #              (all as Octo/OpenVLA do them; a final clip to [0, 1] always follows, 1 = open)
 #   relabel    state_delta: action xyz/rpy := state[t+1] - state[t], last step dropped (Bridge)
@@ -27,6 +29,7 @@ fractal20220817_data:
   state:
     parts: [observation.base_pose_tool_reached, observation.gripper_closed]
     names: [ee_x, ee_y, ee_z, ee_quat_0, ee_quat_1, ee_quat_2, ee_quat_3, gripper_closed]
+  action_encoding: delta_eef_xyz_rpy_gripper
   action: [action.world_vector, action.rotation_delta, action.gripper_closedness_action]
   gripper: [rel2abs]
 
@@ -37,6 +40,7 @@ kuka:
   state:
     parts: [observation.clip_function_input/base_pose_tool_reached, observation.gripper_closed]
     names: [ee_x, ee_y, ee_z, ee_quat_0, ee_quat_1, ee_quat_2, ee_quat_3, gripper_closed]
+  action_encoding: delta_eef_xyz_rpy_gripper
   action: [action.world_vector, action.rotation_delta, action.gripper_closedness_action]
   gripper: [rel2abs]
   keep_if: success
@@ -49,6 +53,7 @@ bridge_dataset:
   state:
     parts: [observation.state]
     names: [ee_x, ee_y, ee_z, ee_roll, ee_pitch, ee_yaw, gripper]
+  action_encoding: delta_eef_xyz_rpy_gripper
   action: [action]
   gripper: [binarize]
   relabel: state_delta
@@ -62,6 +67,7 @@ taco_play:
   state:
     parts: ["observation.robot_obs[0:6]", "observation.robot_obs[6:7]"]
     names: [ee_x, ee_y, ee_z, ee_rx, ee_ry, ee_rz, gripper_width]
+  action_encoding: delta_eef_xyz_rpy_gripper
   action: ["action.rel_actions_world[0:6]", "action.rel_actions_world[6:7]"]
   gripper: [clip]
   doubt: >-
@@ -75,6 +81,7 @@ jaco_play:
   state:
     parts: [observation.end_effector_cartesian_pos]
     names: [ee_pose_0, ee_pose_1, ee_pose_2, ee_pose_3, ee_pose_4, ee_pose_5, ee_pose_6]
+  action_encoding: delta_eef_xyz_gripper
   action: [action.world_vector, zeros(3), action.gripper_closedness_action]
   gripper: [rel2abs]
 
@@ -85,6 +92,7 @@ berkeley_cable_routing:
   state:
     parts: [observation.robot_state]
     names: [robot_state_0, robot_state_1, robot_state_2, robot_state_3, robot_state_4, robot_state_5, robot_state_6]
+  action_encoding: eef_velocity_xyz_rpy
   action: [action.world_vector, action.rotation_delta, const(0)]
 
 roboturk:
@@ -92,6 +100,7 @@ roboturk:
   cameras: {primary: front_rgb}
   language: {key: observation.natural_language_instruction}
   state: {parts: [], names: []}
+  action_encoding: delta_eef_xyz_rpy_gripper
   action: [action.world_vector, action.rotation_delta, action.gripper_closedness_action]
   gripper: [clip, invert]
 
@@ -102,6 +111,7 @@ viola:
   state:
     parts: [observation.joint_states, observation.gripper_states]
     names: [joint_1, joint_2, joint_3, joint_4, joint_5, joint_6, joint_7, gripper_width]
+  action_encoding: delta_eef_xyz_rpy_gripper
   action: [action.world_vector, action.rotation_delta, action.gripper_closedness_action]
   gripper: [clip, invert]
 
@@ -114,6 +124,7 @@ berkeley_autolab_ur5:
   state:
     parts: ["observation.robot_state[6:14]"]
     names: [ee_x, ee_y, ee_z, ee_quat_0, ee_quat_1, ee_quat_2, ee_quat_3, gripper]
+  action_encoding: delta_eef_xyz_rpy_gripper
   action: [action.world_vector, action.rotation_delta, action.gripper_closedness_action]
   gripper: [rel2abs]
 
@@ -124,6 +135,7 @@ toto:
   state:
     parts: [observation.state]
     names: [joint_1, joint_2, joint_3, joint_4, joint_5, joint_6, joint_7]
+  action_encoding: delta_eef_xyz_rpy_gripper
   action: [action.world_vector, action.rotation_delta, float(action.open_gripper)]
 
 language_table:
@@ -133,6 +145,7 @@ language_table:
   state:
     parts: [observation.effector_translation]
     names: [ee_x, ee_y]
+  action_encoding: delta_eef_xy_planar
   action: [action, zeros(4), const(1)]
 
 stanford_hydra_dataset_converted_externally_to_rlds:
@@ -144,6 +157,7 @@ stanford_hydra_dataset_converted_externally_to_rlds:
   state:
     parts: ["observation.state[0:3]", "observation.state[7:10]", "observation.state[24:25]"]
     names: [ee_x, ee_y, ee_z, ee_roll, ee_pitch, ee_yaw, gripper]
+  action_encoding: delta_eef_xyz_rpy_gripper
   action: [action]
   gripper: [invert]
 
@@ -155,6 +169,7 @@ austin_buds_dataset_converted_externally_to_rlds:
   state:
     parts: ["observation.state[0:8]"]
     names: [joint_1, joint_2, joint_3, joint_4, joint_5, joint_6, joint_7, gripper]
+  action_encoding: delta_eef_xyz_rpy_gripper
   action: [action]
   gripper: [clip, invert]
 
@@ -167,6 +182,7 @@ nyu_franka_play_dataset_converted_externally_to_rlds:
   state:
     parts: ["observation.state[7:13]"]
     names: [ee_x, ee_y, ee_z, ee_roll, ee_pitch, ee_yaw]
+  action_encoding: delta_eef_xyz_rpy_gripper
   action: ["action[7:13]", "action[13:14]"]
   gripper: [clip]
 
@@ -178,6 +194,7 @@ furniture_bench_dataset_converted_externally_to_rlds:
   state:
     parts: ["observation.state[0:7]", "observation.state[34:35]"]
     names: [ee_x, ee_y, ee_z, ee_quat_x, ee_quat_y, ee_quat_z, ee_quat_w, gripper_width]
+  action_encoding: delta_eef_xyz_rpy_gripper
   action: ["action[0:3]", "quat2euler(action[3:7])", "action[7:8]"]
   gripper: [clip, invert]
 
@@ -189,6 +206,7 @@ ucsd_kitchen_dataset_converted_externally_to_rlds:
   state:
     parts: ["observation.state[0:7]"]
     names: [joint_1, joint_2, joint_3, joint_4, joint_5, joint_6, joint_7]
+  action_encoding: absolute_eef_xyz_rpy_gripper
   action: ["action[0:7]"]
 
 austin_sailor_dataset_converted_externally_to_rlds:
@@ -199,6 +217,7 @@ austin_sailor_dataset_converted_externally_to_rlds:
   state:
     parts: [observation.state]
     names: [ee_x, ee_y, ee_z, ee_quat_0, ee_quat_1, ee_quat_2, ee_quat_3, gripper]
+  action_encoding: delta_eef_xyz_rpy_gripper
   action: [action]
   gripper: [clip, invert]
 
@@ -210,6 +229,7 @@ austin_sirius_dataset_converted_externally_to_rlds:
   state:
     parts: [observation.state]
     names: [joint_1, joint_2, joint_3, joint_4, joint_5, joint_6, joint_7, gripper]
+  action_encoding: delta_eef_xyz_rpy_gripper
   action: [action]
   gripper: [clip, invert]
   doubt: >-
@@ -224,6 +244,7 @@ dlr_edan_shared_control_converted_externally_to_rlds:
   state:
     parts: [observation.state]
     names: [ee_x, ee_y, ee_z, ee_yaw, ee_pitch, ee_roll, gripper]
+  action_encoding: absolute_eef_xyz_ypr_gripper
   action: [action]
   gripper: [invert]
 
@@ -235,6 +256,7 @@ iamlab_cmu_pickup_insert_converted_externally_to_rlds:
   state:
     parts: ["observation.state[0:8]"]
     names: [joint_1, joint_2, joint_3, joint_4, joint_5, joint_6, joint_7, gripper]
+  action_encoding: absolute_eef_xyz_rpy_gripper
   action: ["action[0:3]", "quat2euler(action[3:7])", "action[7:8]"]
 
 utaustin_mutex:
@@ -245,6 +267,7 @@ utaustin_mutex:
   state:
     parts: ["observation.state[0:8]"]
     names: [joint_1, joint_2, joint_3, joint_4, joint_5, joint_6, joint_7, gripper]
+  action_encoding: delta_eef_xyz_rpy_gripper
   action: [action]
   gripper: [clip, invert]
 
@@ -256,6 +279,7 @@ berkeley_fanuc_manipulation:
   state:
     parts: ["observation.state[0:7]"]
     names: [joint_1, joint_2, joint_3, joint_4, joint_5, joint_6, gripper_open]
+  action_encoding: delta_eef_xyz_rpy_gripper
   action: [action, "invert(observation.state[6:7])"]
 
 cmu_stretch:
@@ -265,6 +289,7 @@ cmu_stretch:
   state:
     parts: [observation.state]
     names: [pos_0, pos_1, pos_2, gripper]
+  action_encoding: absolute_eef_xyz_rpy_gripper
   action: ["action[0:7]"]
 
 bc_z:
@@ -274,6 +299,7 @@ bc_z:
   state:
     parts: [observation.present/xyz, observation.present/axis_angle, observation.present/sensed_close]
     names: [ee_x, ee_y, ee_z, ee_axis_angle_x, ee_axis_angle_y, ee_axis_angle_z, gripper_closed]
+  action_encoding: delta_eef_xyz_axis_angle_gripper
   action: ["action.future/xyz_residual[0:3]", "action.future/axis_angle_residual[0:3]",
            "invert(action.future/target_close[0:1])"]
 
@@ -286,6 +312,7 @@ fmb:
   state:
     parts: [observation.eef_pose, observation.state_gripper_pose]
     names: [ee_pose_0, ee_pose_1, ee_pose_2, ee_pose_3, ee_pose_4, ee_pose_5, ee_pose_6, gripper]
+  action_encoding: delta_eef_xyz_rpy_gripper
   action: [action]
 
 dobbe:
@@ -295,6 +322,7 @@ dobbe:
   state:
     parts: [observation.state]
     names: [ee_x, ee_y, ee_z, ee_roll, ee_pitch, ee_yaw, gripper]
+  action_encoding: delta_eef_xyz_rpy_gripper
   action: [action]
   doubt: >-
     its one camera is a hand-held gripper camera: Octo maps it to `wrist`, OpenVLA to `primary`;

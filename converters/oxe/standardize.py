@@ -1,8 +1,9 @@
 """One decoded RLDS episode -> the store's columns, following a registry recipe.
 
-Target conventions (Octo/OpenVLA's `EEF_POS`): action = [dx, dy, dz, droll, dpitch, dyaw,
-gripper] with the gripper absolute, 1 = open, 0 = closed; state = the recipe's parts with a
-name per dimension; images RGB uint8 per view slot; the instruction per frame.
+Target layout (Octo/OpenVLA's `EEF_POS`): action = 3 position dims, 3 rotation dims, gripper
+absolute with 1 = open, 0 = closed (what the numbers are per dataset: action_encodings.py);
+state = the recipe's parts with a name per dimension; images RGB uint8 per view slot; the
+instruction per frame.
 """
 
 from __future__ import annotations
@@ -14,10 +15,6 @@ import numpy as np
 
 from converters.oxe.registry import Part, Recipe
 from lola_data.errors import LolaDataError
-
-ACTION_NAMES = ["delta_ee_x", "delta_ee_y", "delta_ee_z", "delta_ee_roll", "delta_ee_pitch", "delta_ee_yaw",
-                "gripper_open"]
-
 
 class EpisodeError(LolaDataError):
     """A decoded episode cannot be standardized (empty, a key missing, wrong widths)."""
@@ -106,11 +103,20 @@ def _vector(steps: list[dict], parts: tuple[Part, ...]) -> np.ndarray:
     return np.concatenate([_part(steps, p) for p in parts], axis=1)
 
 
-def _instruction(value: Any, codepoints: bool) -> str:
-    if codepoints:
-        codes = np.asarray(value).astype(np.int64)
-        return bytes(codes[codes > 0].astype(np.uint8)).decode("utf-8", errors="replace")
-    return value.decode("utf-8", errors="replace") if isinstance(value, bytes) else str(value)
+def _instruction(value: Any, codepoints: bool, where: str) -> str:
+    if codepoints:  # UTF-8 bytes as int32, zero-padded: the text ends at the first 0
+        codes = np.asarray(value).astype(np.int64).ravel()
+        zeros = np.flatnonzero(codes == 0)
+        codes = codes[:zeros[0]] if zeros.size else codes
+        if ((codes < 0) | (codes > 255)).any():
+            raise EpisodeError(f"{where}: instruction holds values outside 0-255, not UTF-8 bytes")
+        value = bytes(codes.astype(np.uint8))
+    if not isinstance(value, bytes):
+        return str(value)
+    try:
+        return value.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise EpisodeError(f"{where}: instruction is not valid UTF-8 ({exc})") from exc
 
 
 def standardize(recipe: Recipe, episode: dict, where: str) -> Standardized | None:
@@ -123,7 +129,8 @@ def standardize(recipe: Recipe, episode: dict, where: str) -> Standardized | Non
     try:
         state = _vector(steps, recipe.state)
         action = _vector(steps, recipe.action)
-        tasks = [_instruction(_lookup(s, recipe.language_key), recipe.language_codepoints) for s in steps]
+        tasks = [_instruction(_lookup(s, recipe.language_key), recipe.language_codepoints, f"{where}, step {t}")
+                 for t, s in enumerate(steps)]
         images = {slot: _column(steps, f"observation.{key}") for slot, key in recipe.cameras.items()}
     except KeyError as exc:
         raise EpisodeError(f"{where}: step key {exc.args[0]!r} is missing (registry entry {recipe.name!r})") from exc
