@@ -13,7 +13,7 @@ docs/oxe.md.
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable
 
 import numpy as np
@@ -302,7 +302,8 @@ def converted(tmp_path_factory):
             episodes = [_episode(features, name, planted(features, case, offset=40), {"success": False}),
                         _episode(features, name, plants[name], {"success": True})]
         write_rlds(root / "src", SPEC_STEM.get(name, name), "0.1.0", features, {"train": [episodes]})
-    run_oxe(root / "src", root / "store", OxeOptions(progress=False, cache=False))
+    report = run_oxe(root / "src", root / "store", OxeOptions(progress=False, cache=False))
+    assert report["gripper_clipped"] == []  # every planted gripper stays in [0, 1] under the reference rules
     return root / "store", plants
 
 
@@ -340,3 +341,18 @@ def test_each_dataset_records_its_own_action_encoding(converted, name):
     r = DatasetReader(store / name)
     assert r.features["action"].names == list(ACTION_ENCODINGS[encoding].names)
     r.close()
+
+
+def test_a_gripper_the_references_leave_outside_0_1_is_clipped_and_reported(tmp_path, capsys):
+    raw = [1.4, -0.2, 0.5, 1.0, 0.0, 1.0, 2.0, 0.3]  # DobbE's gripper is used as stored
+    case = replace(CASES["dobbe"], sets=((A, 6, raw),))
+    features = load_features(spec_path("dobbe"))
+    p = planted(features, case, offset=0)
+    write_rlds(tmp_path / "src", "dobbe", "0.1.0", features, {"train": [[_episode(features, "dobbe", p, {})]]})
+    report = run_oxe(tmp_path / "src", tmp_path / "store", OxeOptions(progress=False, cache=False))
+    assert report["gripper_clipped"] == [{"dataset": "dobbe", "episode": "train/00000/000000000", "frames": 3}]
+    assert "dobbe: gripper outside [0, 1] clipped in 3 frame(s) of 1 episode(s)" in capsys.readouterr().out
+    r = DatasetReader(tmp_path / "store" / "dobbe")
+    np.testing.assert_allclose(r.frames(0, columns=["action"])["action"][:, 6], np.clip(raw, 0, 1), atol=1e-7)
+    r.close()
+

@@ -55,6 +55,7 @@ class ShardResult:
     frames: int = 0
     dropped: int = 0  # episodes a recipe's keep_if removed
     skipped: list[dict] = field(default_factory=list)
+    gripper_clipped: list[dict] = field(default_factory=list)  # episodes whose gripper was clipped to [0, 1]
 
 
 def _latest_version(folder: Path) -> Path | None:
@@ -159,6 +160,8 @@ def convert_shard(job: ShardJob, recipe: Recipe, rlds: RldsDataset, writer: Data
                 res.dropped += 1
                 continue
             writer.add_episode(key, std.columns, std.tasks)
+            if std.gripper_clipped:
+                res.gripper_clipped.append({"dataset": recipe.name, "episode": key, "frames": std.gripper_clipped})
             res.episodes += 1
             res.frames += std.length
             if on_episode:
@@ -216,7 +219,8 @@ def run_oxe(src: str | Path, store: str | Path, opt: OxeOptions) -> dict:
     report = {"src": str(src), "store": str(store), "datasets": names, "split": opt.split, "ray": opt.ray,
               "seconds": round(seconds, 3), "episodes": sum(r.episodes for r in results),
               "frames": sum(r.frames for r in results), "dropped_by_keep_if": sum(r.dropped for r in results),
-              "skipped": [s for r in results for s in r.skipped]}
+              "skipped": [s for r in results for s in r.skipped],
+              "gripper_clipped": [c for r in results for c in r.gripper_clipped]}
     report["episodes_per_second"] = round(report["episodes"] / seconds, 2) if seconds else None
     report["frames_per_second"] = round(report["frames"] / seconds, 1) if seconds else None
     written = [n for n in names if (store / n / INFO_PATH).exists()]
@@ -230,5 +234,9 @@ def run_oxe(src: str | Path, store: str | Path, opt: OxeOptions) -> dict:
           f"{len(report['skipped'])} skipped; report: {path}")
     for s in report["skipped"]:
         print(f"  skipped: {s['error']}")
+    for name in names:
+        clipped = [c["frames"] for c in report["gripper_clipped"] if c["dataset"] == name]
+        if clipped:
+            print(f"  {name}: gripper outside [0, 1] clipped in {sum(clipped)} frame(s) of {len(clipped)} episode(s)")
     return report
 

@@ -24,6 +24,7 @@ class EpisodeError(LolaDataError):
 class Standardized:
     columns: dict[str, np.ndarray]
     tasks: list[str]
+    gripper_clipped: int = 0  # frames whose gripper fell outside [0, 1] after the recipe's operations
 
     @property
     def length(self) -> int:
@@ -146,6 +147,7 @@ def standardize(recipe: Recipe, episode: dict, where: str) -> Standardized | Non
         action[:-1, :6] = state[1:, :6] - state[:-1, :6]
         action, state, tasks = action[:-1], state[:-1], tasks[:-1]
         images = {k: v[:-1] for k, v in images.items()}
+    outside = int(((action[:, 6] < 0) | (action[:, 6] > 1)).sum())  # reported: the references leave these
     action[:, 6] = np.clip(action[:, 6], 0, 1)
     for slot, key in recipe.cameras.items():
         if key in recipe.bgr:
@@ -154,4 +156,4 @@ def standardize(recipe: Recipe, episode: dict, where: str) -> Standardized | Non
     if state.shape[1]:
         columns["observation.state"] = state
     columns.update({f"observation.images.{slot}": np.ascontiguousarray(img) for slot, img in images.items()})
-    return Standardized(columns, tasks)
+    return Standardized(columns, tasks, outside)
