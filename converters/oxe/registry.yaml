@@ -72,7 +72,7 @@ taco_play:
   gripper: [clip]
   doubt: >-
     Octo and OpenVLA take robot_obs[7] as the gripper state, but the dataset documents index 6 as
-    the gripper width and 7 as the first joint; we take 6
+    the gripper width and 7 as the first joint; we take 6; its action descriptions say x, y, z, yaw, pitch, roll and -1 = open, which CALVIN's own docs contradict (euler x, y, z; 1 = open): the references' clip is kept
 
 jaco_play:
   fps: 10
@@ -137,6 +137,8 @@ toto:
     names: [joint_1, joint_2, joint_3, joint_4, joint_5, joint_6, joint_7]
   action_encoding: delta_eef_xyz_rpy_gripper
   action: [action.world_vector, action.rotation_delta, float(action.open_gripper)]
+  doubt: >-
+    the source does not document its action; delta EEF as Octo/OpenVLA label it (EEF_POS)
 
 language_table:
   fps: 10
@@ -197,6 +199,8 @@ furniture_bench_dataset_converted_externally_to_rlds:
   action_encoding: delta_eef_xyz_rpy_gripper
   action: ["action[0:3]", "quat2euler(action[3:7])", "action[7:8]"]
   gripper: [clip, invert]
+  doubt: >-
+    the source calls its action eef pos/quat velocities; recorded as per-step deltas (Octo/OpenVLA's EEF_POS)
 
 ucsd_kitchen_dataset_converted_externally_to_rlds:
   aliases: [ucsd_kitchen_dataset, ucsd_kitchen]
@@ -208,6 +212,8 @@ ucsd_kitchen_dataset_converted_externally_to_rlds:
     names: [joint_1, joint_2, joint_3, joint_4, joint_5, joint_6, joint_7]
   action_encoding: absolute_eef_xyz_rpy_gripper
   action: ["action[0:7]"]
+  doubt: >-
+    the source says end-effector position and orientation (convention unstated); recorded as an absolute pose, Octo/OpenVLA label it EEF_POS
 
 austin_sailor_dataset_converted_externally_to_rlds:
   aliases: [austin_sailor_dataset, austin_sailor]
@@ -247,6 +253,8 @@ dlr_edan_shared_control_converted_externally_to_rlds:
   action_encoding: absolute_eef_xyz_ypr_gripper
   action: [action]
   gripper: [invert]
+  doubt: >-
+    the source describes its action as an EEF position + yaw/pitch/roll (scipy zxy), like its state; LeRobot's port calls it EEF velocity
 
 iamlab_cmu_pickup_insert_converted_externally_to_rlds:
   aliases: [iamlab_cmu_pickup_insert]
@@ -258,6 +266,8 @@ iamlab_cmu_pickup_insert_converted_externally_to_rlds:
     names: [joint_1, joint_2, joint_3, joint_4, joint_5, joint_6, joint_7, gripper]
   action_encoding: absolute_eef_xyz_rpy_gripper
   action: ["action[0:3]", "quat2euler(action[3:7])", "action[7:8]"]
+  doubt: >-
+    the source describes its action as an end-effector position + quaternion (absolute); Octo/OpenVLA label it EEF_POS
 
 utaustin_mutex:
   fps: 20
@@ -291,6 +301,8 @@ cmu_stretch:
     names: [pos_0, pos_1, pos_2, gripper]
   action_encoding: absolute_eef_xyz_rpy_gripper
   action: ["action[0:7]"]
+  doubt: >-
+    the source says ee pos + ee rot with no word of delta; recorded as an absolute pose, Octo/OpenVLA label it EEF_POS
 
 bc_z:
   fps: 10
@@ -314,6 +326,8 @@ fmb:
     names: [ee_pose_0, ee_pose_1, ee_pose_2, ee_pose_3, ee_pose_4, ee_pose_5, ee_pose_6, gripper]
   action_encoding: delta_eef_xyz_rpy_gripper
   action: [action]
+  doubt: >-
+    the source does not document its action; delta EEF as Octo/OpenVLA label it (EEF_POS), LeRobot's port calls it EEF velocity
 
 dobbe:
   fps: 3.75
@@ -326,4 +340,4 @@ dobbe:
   action: [action]
   doubt: >-
     its one camera is a hand-held gripper camera: Octo maps it to `wrist`, OpenVLA to `primary`;
-    we follow OpenVLA (whose mixture the paper uses) so DobbE contributes history frames
+    we follow OpenVLA (whose mixture the paper uses) so DobbE contributes history frames; its action is undocumented: delta EEF as Octo/OpenVLA label it (EEF_POS)
