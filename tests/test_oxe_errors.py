@@ -66,8 +66,18 @@ def _empty_episode(shard: Path) -> str:
     return "record 1: empty episode"
 
 
+def _bad_utf8_instruction(shard: Path) -> str:
+    f = load_features(spec_path(NAME))
+    ep = fake_episode(f, 3, np.random.default_rng(1), image=smooth_image,
+                      overrides={"steps/language_instruction": lambda t: b"pick \xff up"})
+    records = list(read_records(shard))
+    records[1] = serializer_features(f).serialize_example(ep)
+    write_records(shard, records)
+    return "record 1, step 0: instruction is not valid UTF-8"
+
+
 @pytest.mark.parametrize("damage,later_lost", [(_truncate, 2), (_flip_crc, 2), (_missing_feature, 1),
-                                                (_empty_episode, 1)])
+                                                (_empty_episode, 1), (_bad_utf8_instruction, 1)])
 def test_bad_records_fail_in_one_line_or_are_skipped_and_reported(tmp_path, capsys, damage, later_lost):
     src, shard = _source(tmp_path)
     expected = damage(shard)
