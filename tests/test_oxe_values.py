@@ -13,7 +13,7 @@ docs/oxe.md.
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from typing import Callable
 
 import numpy as np
@@ -90,12 +90,18 @@ class Case:
     state: Callable[[Planted], np.ndarray] | None  # None: the dataset has no proprio
     sets: tuple = ()  # (step key, element or None for a scalar, values [T] or [T, k]) planted on top
     relabel: bool = False  # Bridge: xyz/rpy from consecutive states, last step dropped
-    episode: dict = field(default_factory=dict)  # episode-level fields
 
 
 S, A = "observation/state", "action"
 WV, RD, GCA = "action/world_vector", "action/rotation_delta", "action/gripper_closedness_action"
 DELTA = "delta_eef_xyz_rpy_gripper"
+
+
+def seven(fn: str, gripper: tuple, state: Callable[[Planted], np.ndarray], encoding: str = DELTA) -> Case:
+    """A 7-float action whose last dim goes through a gripper rule: dims 0-5 as stored."""
+    return Case(fn, fn, encoding, sets=((A, 6, gripper[0]),), action=lambda p: cat(p[A][:, :6], col(gripper[1])),
+                state=state)
+
 
 CASES: dict[str, Case] = {
     "fractal20220817_data": Case(
@@ -153,16 +159,10 @@ CASES: dict[str, Case] = {
         "language_table_dataset_transform", "language_table_dataset_transform", "delta_eef_xy_planar",
         action=lambda p: cat(p[A], zeros(4), np.ones((T, 1))),
         state=lambda p: p["observation/effector_translation"]),
-    "stanford_hydra_dataset_converted_externally_to_rlds": Case(
-        "stanford_hydra_dataset_transform", "stanford_hydra_dataset_transform", DELTA,
-        sets=((A, 6, INVERT[0]),),
-        action=lambda p: cat(p[A][:, :6], col(INVERT[1])),
-        state=lambda p: cat(p[S][:, :3], p[S][:, 7:10], p[S][:, -3:-2])),
-    "austin_buds_dataset_converted_externally_to_rlds": Case(
-        "austin_buds_dataset_transform", "austin_buds_dataset_transform", DELTA,
-        sets=((A, 6, CLIP_INVERT[0]),),
-        action=lambda p: cat(p[A][:, :6], col(CLIP_INVERT[1])),
-        state=lambda p: p[S][:, :8]),
+    "stanford_hydra_dataset_converted_externally_to_rlds": seven(
+        "stanford_hydra_dataset_transform", INVERT, lambda p: cat(p[S][:, :3], p[S][:, 7:10], p[S][:, -3:-2])),
+    "austin_buds_dataset_converted_externally_to_rlds": seven(
+        "austin_buds_dataset_transform", CLIP_INVERT, lambda p: p[S][:, :8]),
     "nyu_franka_play_dataset_converted_externally_to_rlds": Case(
         "nyu_franka_play_dataset_transform", "nyu_franka_play_dataset_transform", DELTA,
         sets=((A, 13, CLIP[0]),),
@@ -178,33 +178,19 @@ CASES: dict[str, Case] = {
         sets=((A, 6, AS_IS[0]),),
         action=lambda p: p[A][:, :-1],
         state=lambda p: p[S][:, :7]),
-    "austin_sailor_dataset_converted_externally_to_rlds": Case(
-        "austin_sailor_dataset_transform", "austin_sailor_dataset_transform", DELTA,
-        sets=((A, 6, CLIP_INVERT[0]),),
-        action=lambda p: cat(p[A][:, :6], col(CLIP_INVERT[1])),
-        state=lambda p: p[S]),
-    "austin_sirius_dataset_converted_externally_to_rlds": Case(
-        "austin_sirius_dataset_transform", "austin_sirius_dataset_transform", DELTA,
-        sets=((A, 6, CLIP_INVERT[0]),),
-        action=lambda p: cat(p[A][:, :6], col(CLIP_INVERT[1])),
-        state=lambda p: p[S]),
-    "dlr_edan_shared_control_converted_externally_to_rlds": Case(
-        "dlr_edan_shared_control_dataset_transform", "dlr_edan_shared_control_dataset_transform",
-        "absolute_eef_xyz_ypr_gripper",
-        sets=((A, 6, INVERT[0]),),
-        action=lambda p: cat(p[A][:, :6], col(INVERT[1])),
-        state=lambda p: p[S]),
+    "austin_sailor_dataset_converted_externally_to_rlds": seven(
+        "austin_sailor_dataset_transform", CLIP_INVERT, lambda p: p[S]),
+    "austin_sirius_dataset_converted_externally_to_rlds": seven(
+        "austin_sirius_dataset_transform", CLIP_INVERT, lambda p: p[S]),
+    "dlr_edan_shared_control_converted_externally_to_rlds": seven(
+        "dlr_edan_shared_control_dataset_transform", INVERT, lambda p: p[S], "absolute_eef_xyz_ypr_gripper"),
     "iamlab_cmu_pickup_insert_converted_externally_to_rlds": Case(
         "iamlab_pick_insert_dataset_transform", "iamlab_pick_insert_dataset_transform",
         "absolute_eef_xyz_rpy_gripper",
         sets=((A, slice(3, 7), QUAT), (A, 7, AS_IS[0])),
         action=lambda p: cat(p[A][:, :3], RPY, p[A][:, 7:8]),
         state=lambda p: cat(p[S][:, :7], p[S][:, 7:8])),
-    "utaustin_mutex": Case(
-        "utaustin_mutex_dataset_transform", "utaustin_mutex_dataset_transform", DELTA,
-        sets=((A, 6, CLIP_INVERT[0]),),
-        action=lambda p: cat(p[A][:, :6], col(CLIP_INVERT[1])),
-        state=lambda p: p[S][:, :8]),
+    "utaustin_mutex": seven("utaustin_mutex_dataset_transform", CLIP_INVERT, lambda p: p[S][:, :8]),
     "berkeley_fanuc_manipulation": Case(  # no gripper action: the inverted gripper state stands in
         "berkeley_fanuc_dataset_transform", "berkeley_fanuc_dataset_transform", DELTA,
         sets=((S, 6, STATE_INVERT[0]),),
