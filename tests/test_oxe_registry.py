@@ -63,3 +63,10 @@ def test_a_registry_override_changes_an_entry(tmp_path):
     over.write_text("dobbe:\n  cameras: {wrist: wrist_image}\n")
     assert Registry(over).get("dobbe").cameras == {"wrist": "wrist_image"}
     assert Registry().get("dobbe").cameras == {"primary": "wrist_image"}
+
+
+def test_an_entry_names_a_known_action_encoding(tmp_path):
+    over = tmp_path / "over.yaml"
+    over.write_text("dobbe:\n  action_encoding: delta_joints\n")
+    with pytest.raises(RegistryError, match="dobbe: action_encoding must be one of .*got 'delta_joints'"):
+        Registry(over)
