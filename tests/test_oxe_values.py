@@ -45,8 +45,13 @@ OPEN_BOOL = ([True, False, False, True, True, False, True, False], [1, 0, 0, 1, 
 CLOSE_INT = ([1, 0, 0, 1, 1, 0, 1, 0], [0, 1, 1, 0, 0, 1, 0, 1])  # bc_z target_close, inverted
 STATE_INVERT = ([1.0, 0.0, 0.0, 1.0, 0.5, 0.0, 1.0, 0.2], [0, 1, 1, 0, 0.5, 1, 0, 0.8])  # Fanuc: from the state
 
-# roll, pitch, yaw per step, planted as an (x, y, z, w) quaternion where a source stores one
-RPY = np.stack([0.3 + 0.1 * np.arange(T), -0.4 + 0.05 * np.arange(T), 1.2 - 0.3 * np.arange(T)], 1)
+# roll, pitch, yaw per step, planted as an (x, y, z, w) quaternion where a source stores one; the
+# last step is at gimbal lock (pitch 90 degrees), where only roll - yaw is defined and
+# tensorflow_graphics gives it all to roll
+PLANTED_RPY = np.stack([0.3 + 0.1 * np.arange(T), -0.4 + 0.05 * np.arange(T), 1.2 - 0.3 * np.arange(T)], 1)
+PLANTED_RPY[-1] = [0.5, np.pi / 2, 0.2]
+RPY = PLANTED_RPY.copy()
+RPY[-1] = [0.5 - 0.2, np.pi / 2, 0.0]
 
 
 def _axis_quat(axis: int, angle: np.ndarray) -> np.ndarray:
@@ -62,7 +67,8 @@ def _hamilton(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 # R = Rz(yaw) Ry(pitch) Rx(roll), the convention of tensorflow_graphics' euler.from_quaternion
-QUAT = _hamilton(_hamilton(_axis_quat(2, RPY[:, 2]), _axis_quat(1, RPY[:, 1])), _axis_quat(0, RPY[:, 0]))
+QUAT = _hamilton(_hamilton(_axis_quat(2, PLANTED_RPY[:, 2]), _axis_quat(1, PLANTED_RPY[:, 1])),
+                 _axis_quat(0, PLANTED_RPY[:, 0]))
 
 
 def cat(*parts) -> np.ndarray:

@@ -61,11 +61,19 @@ GRIPPER = {"binarize": binarize, "rel2abs": rel2abs, "invert": lambda x: 1 - x, 
 
 
 def quat2euler(q: np.ndarray) -> np.ndarray:
-    """(x, y, z, w) quaternions [T, 4] -> roll, pitch, yaw [T, 3] (intrinsic z-y-x, radians)."""
-    x, y, z, w = q.T
+    """(x, y, z, w) quaternions [T, 4] -> roll, pitch, yaw [T, 3] for R = Rz(yaw) Ry(pitch) Rx(roll),
+    as tensorflow_graphics' euler.from_quaternion (the references' conversion), gimbal lock included:
+    at pitch +-90 degrees only roll - yaw is defined, and it all goes to roll."""
+    x, y, z, w = q.astype(np.float64).T
+    r20 = 2 * (x * z - w * y)  # -sin(pitch)
     roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    pitch = np.arcsin(np.clip(2 * (w * y - z * x), -1, 1))
+    pitch = -np.arcsin(np.clip(r20, -1, 1))
     yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    lock = np.abs(np.abs(r20) - 1) < 1e-6
+    sign = np.where(r20 < 0, -1.0, 1.0)
+    roll = np.where(lock, np.arctan2(-sign * 2 * (x * y - w * z), -sign * 2 * (x * z + w * y)), roll)
+    pitch = np.where(lock, -sign * np.pi / 2, pitch)
+    yaw = np.where(lock, 0.0, yaw)
     return np.stack([roll, pitch, yaw], 1)
 
 
