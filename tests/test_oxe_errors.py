@@ -122,3 +122,13 @@ def test_shards_follow_the_splits_filepath_template_not_a_glob(tmp_path):
     (src / f"{NAME}-train.tfrecord-00000-of-00002").write_bytes(b"stray")  # what a glob for -of- would read
     assert main(["convert", "oxe", str(src), "--out", str(tmp_path / "store"), "--no-cache"]) == 0
     assert DatasetReader(tmp_path / "store" / NAME).num_episodes == 4
+
+
+def test_a_keep_if_field_the_episodes_lack_is_an_error_not_a_keep(tmp_path, capsys):
+    src, shard = _source(tmp_path)
+    over = tmp_path / "over.yaml"
+    over.write_text(f"{NAME}:\n  keep_if: success\n")
+    assert main(["convert", "oxe", str(src), "--out", str(tmp_path / "s"), "--registry", str(over)]) == 1
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert str(shard) in err and "record 0: episode field 'success' is missing" in err, err
+

@@ -130,8 +130,12 @@ def _instruction(value: Any, codepoints: bool, where: str) -> str:
 
 def standardize(recipe: Recipe, episode: dict, where: str) -> Standardized | None:
     """Columns and per-frame tasks of one episode; None when the recipe's `keep_if` drops it."""
-    if recipe.keep_if and not bool(episode.get(recipe.keep_if, True)):
-        return None
+    if recipe.keep_if:
+        if recipe.keep_if not in episode:
+            raise EpisodeError(f"{where}: episode field {recipe.keep_if!r} is missing (registry entry "
+                               f"{recipe.name!r} keeps episodes by it)")
+        if not bool(episode[recipe.keep_if]):
+            return None
     steps = list(episode["steps"])
     if not steps:
         raise EpisodeError(f"{where}: empty episode (no steps)")
