@@ -66,8 +66,18 @@ def _empty_episode(shard: Path) -> str:
     return "record 1: empty episode"
 
 
+def _bad_utf8_instruction(shard: Path) -> str:
+    f = load_features(spec_path(NAME))
+    ep = fake_episode(f, 3, np.random.default_rng(1), image=smooth_image,
+                      overrides={"steps/language_instruction": lambda t: b"pick \xff up"})
+    records = list(read_records(shard))
+    records[1] = serializer_features(f).serialize_example(ep)
+    write_records(shard, records)
+    return "record 1, step 0: instruction is not valid UTF-8"
+
+
 @pytest.mark.parametrize("damage,later_lost", [(_truncate, 2), (_flip_crc, 2), (_missing_feature, 1),
-                                                (_empty_episode, 1)])
+                                                (_empty_episode, 1), (_bad_utf8_instruction, 1)])
 def test_bad_records_fail_in_one_line_or_are_skipped_and_reported(tmp_path, capsys, damage, later_lost):
     src, shard = _source(tmp_path)
     expected = damage(shard)
@@ -112,3 +122,13 @@ def test_shards_follow_the_splits_filepath_template_not_a_glob(tmp_path):
     (src / f"{NAME}-train.tfrecord-00000-of-00002").write_bytes(b"stray")  # what a glob for -of- would read
     assert main(["convert", "oxe", str(src), "--out", str(tmp_path / "store"), "--no-cache"]) == 0
     assert DatasetReader(tmp_path / "store" / NAME).num_episodes == 4
+
+
+def test_a_keep_if_field_the_episodes_lack_is_an_error_not_a_keep(tmp_path, capsys):
+    src, shard = _source(tmp_path)
+    over = tmp_path / "over.yaml"
+    over.write_text(f"{NAME}:\n  keep_if: success\n")
+    assert main(["convert", "oxe", str(src), "--out", str(tmp_path / "s"), "--registry", str(over)]) == 1
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert str(shard) in err and "record 0: episode field 'success' is missing" in err, err
+

@@ -9,6 +9,8 @@
 #   language   where the instruction lives: a step key, and `codepoints` when it is int32 UTF-8 bytes
 #   state      parts concatenated into observation.state, and one name per dimension
 #   action     parts concatenated into the 7-d target [dx, dy, dz, droll, dpitch, dyaw, gripper]
+#   action_encoding  what the 7 numbers are, as the source documents them: a name from
+#              converters/oxe/action_encodings.py (gives the stored action names)
 #   gripper    operations on the last action dim, in order: binarize, rel2abs, invert, clip
 #              (all as Octo/OpenVLA do them; a final clip to [0, 1] always follows, 1 = open)
 #   relabel    state_delta: action xyz/rpy := state[t+1] - state[t], last step dropped (Bridge)
@@ -27,6 +29,7 @@ fractal20220817_data:
   state:
     parts: [observation.base_pose_tool_reached, observation.gripper_closed]
     names: [ee_x, ee_y, ee_z, ee_quat_0, ee_quat_1, ee_quat_2, ee_quat_3, gripper_closed]
+  action_encoding: delta_eef_xyz_rpy_gripper
   action: [action.world_vector, action.rotation_delta, action.gripper_closedness_action]
   gripper: [rel2abs]
 
@@ -37,6 +40,7 @@ kuka:
   state:
     parts: [observation.clip_function_input/base_pose_tool_reached, observation.gripper_closed]
     names: [ee_x, ee_y, ee_z, ee_quat_0, ee_quat_1, ee_quat_2, ee_quat_3, gripper_closed]
+  action_encoding: delta_eef_xyz_rpy_gripper
   action: [action.world_vector, action.rotation_delta, action.gripper_closedness_action]
   gripper: [rel2abs]
   keep_if: success
@@ -49,6 +53,7 @@ bridge_dataset:
   state:
     parts: [observation.state]
     names: [ee_x, ee_y, ee_z, ee_roll, ee_pitch, ee_yaw, gripper]
+  action_encoding: delta_eef_xyz_rpy_gripper
   action: [action]
   gripper: [binarize]
   relabel: state_delta
@@ -62,11 +67,12 @@ taco_play:
   state:
     parts: ["observation.robot_obs[0:6]", "observation.robot_obs[6:7]"]
     names: [ee_x, ee_y, ee_z, ee_rx, ee_ry, ee_rz, gripper_width]
+  action_encoding: delta_eef_xyz_rpy_gripper
   action: ["action.rel_actions_world[0:6]", "action.rel_actions_world[6:7]"]
   gripper: [clip]
   doubt: >-
     Octo and OpenVLA take robot_obs[7] as the gripper state, but the dataset documents index 6 as
-    the gripper width and 7 as the first joint; we take 6
+    the gripper width and 7 as the first joint; we take 6; its action descriptions say x, y, z, yaw, pitch, roll and -1 = open, which CALVIN's own docs contradict (euler x, y, z; 1 = open): the references' clip is kept
 
 jaco_play:
   fps: 10
@@ -75,6 +81,7 @@ jaco_play:
   state:
     parts: [observation.end_effector_cartesian_pos]
     names: [ee_pose_0, ee_pose_1, ee_pose_2, ee_pose_3, ee_pose_4, ee_pose_5, ee_pose_6]
+  action_encoding: delta_eef_xyz_gripper
   action: [action.world_vector, zeros(3), action.gripper_closedness_action]
   gripper: [rel2abs]
 
@@ -85,6 +92,7 @@ berkeley_cable_routing:
   state:
     parts: [observation.robot_state]
     names: [robot_state_0, robot_state_1, robot_state_2, robot_state_3, robot_state_4, robot_state_5, robot_state_6]
+  action_encoding: eef_velocity_xyz_rpy
   action: [action.world_vector, action.rotation_delta, const(0)]
 
 roboturk:
@@ -92,6 +100,7 @@ roboturk:
   cameras: {primary: front_rgb}
   language: {key: observation.natural_language_instruction}
   state: {parts: [], names: []}
+  action_encoding: delta_eef_xyz_rpy_gripper
   action: [action.world_vector, action.rotation_delta, action.gripper_closedness_action]
   gripper: [clip, invert]
 
@@ -102,6 +111,7 @@ viola:
   state:
     parts: [observation.joint_states, observation.gripper_states]
     names: [joint_1, joint_2, joint_3, joint_4, joint_5, joint_6, joint_7, gripper_width]
+  action_encoding: delta_eef_xyz_rpy_gripper
   action: [action.world_vector, action.rotation_delta, action.gripper_closedness_action]
   gripper: [clip, invert]
 
@@ -114,6 +124,7 @@ berkeley_autolab_ur5:
   state:
     parts: ["observation.robot_state[6:14]"]
     names: [ee_x, ee_y, ee_z, ee_quat_0, ee_quat_1, ee_quat_2, ee_quat_3, gripper]
+  action_encoding: delta_eef_xyz_rpy_gripper
   action: [action.world_vector, action.rotation_delta, action.gripper_closedness_action]
   gripper: [rel2abs]
 
@@ -124,7 +135,10 @@ toto:
   state:
     parts: [observation.state]
     names: [joint_1, joint_2, joint_3, joint_4, joint_5, joint_6, joint_7]
+  action_encoding: delta_eef_xyz_rpy_gripper
   action: [action.world_vector, action.rotation_delta, float(action.open_gripper)]
+  doubt: >-
+    the source does not document its action; delta EEF as Octo/OpenVLA label it (EEF_POS)
 
 language_table:
   fps: 10
@@ -133,6 +147,7 @@ language_table:
   state:
     parts: [observation.effector_translation]
     names: [ee_x, ee_y]
+  action_encoding: delta_eef_xy_planar
   action: [action, zeros(4), const(1)]
 
 stanford_hydra_dataset_converted_externally_to_rlds:
@@ -144,6 +159,7 @@ stanford_hydra_dataset_converted_externally_to_rlds:
   state:
     parts: ["observation.state[0:3]", "observation.state[7:10]", "observation.state[24:25]"]
     names: [ee_x, ee_y, ee_z, ee_roll, ee_pitch, ee_yaw, gripper]
+  action_encoding: delta_eef_xyz_rpy_gripper
   action: [action]
   gripper: [invert]
 
@@ -155,6 +171,7 @@ austin_buds_dataset_converted_externally_to_rlds:
   state:
     parts: ["observation.state[0:8]"]
     names: [joint_1, joint_2, joint_3, joint_4, joint_5, joint_6, joint_7, gripper]
+  action_encoding: delta_eef_xyz_rpy_gripper
   action: [action]
   gripper: [clip, invert]
 
@@ -167,6 +184,7 @@ nyu_franka_play_dataset_converted_externally_to_rlds:
   state:
     parts: ["observation.state[7:13]"]
     names: [ee_x, ee_y, ee_z, ee_roll, ee_pitch, ee_yaw]
+  action_encoding: delta_eef_xyz_rpy_gripper
   action: ["action[7:13]", "action[13:14]"]
   gripper: [clip]
 
@@ -178,8 +196,11 @@ furniture_bench_dataset_converted_externally_to_rlds:
   state:
     parts: ["observation.state[0:7]", "observation.state[34:35]"]
     names: [ee_x, ee_y, ee_z, ee_quat_x, ee_quat_y, ee_quat_z, ee_quat_w, gripper_width]
+  action_encoding: delta_eef_xyz_rpy_gripper
   action: ["action[0:3]", "quat2euler(action[3:7])", "action[7:8]"]
   gripper: [clip, invert]
+  doubt: >-
+    the source calls its action eef pos/quat velocities; recorded as per-step deltas (Octo/OpenVLA's EEF_POS)
 
 ucsd_kitchen_dataset_converted_externally_to_rlds:
   aliases: [ucsd_kitchen_dataset, ucsd_kitchen]
@@ -189,7 +210,10 @@ ucsd_kitchen_dataset_converted_externally_to_rlds:
   state:
     parts: ["observation.state[0:7]"]
     names: [joint_1, joint_2, joint_3, joint_4, joint_5, joint_6, joint_7]
+  action_encoding: absolute_eef_xyz_rpy_gripper
   action: ["action[0:7]"]
+  doubt: >-
+    the source says end-effector position and orientation (convention unstated); recorded as an absolute pose, Octo/OpenVLA label it EEF_POS
 
 austin_sailor_dataset_converted_externally_to_rlds:
   aliases: [austin_sailor_dataset, austin_sailor]
@@ -199,6 +223,7 @@ austin_sailor_dataset_converted_externally_to_rlds:
   state:
     parts: [observation.state]
     names: [ee_x, ee_y, ee_z, ee_quat_0, ee_quat_1, ee_quat_2, ee_quat_3, gripper]
+  action_encoding: delta_eef_xyz_rpy_gripper
   action: [action]
   gripper: [clip, invert]
 
@@ -210,6 +235,7 @@ austin_sirius_dataset_converted_externally_to_rlds:
   state:
     parts: [observation.state]
     names: [joint_1, joint_2, joint_3, joint_4, joint_5, joint_6, joint_7, gripper]
+  action_encoding: delta_eef_xyz_rpy_gripper
   action: [action]
   gripper: [clip, invert]
   doubt: >-
@@ -224,8 +250,11 @@ dlr_edan_shared_control_converted_externally_to_rlds:
   state:
     parts: [observation.state]
     names: [ee_x, ee_y, ee_z, ee_yaw, ee_pitch, ee_roll, gripper]
+  action_encoding: absolute_eef_xyz_ypr_gripper
   action: [action]
   gripper: [invert]
+  doubt: >-
+    the source describes its action as an EEF position + yaw/pitch/roll (scipy zxy), like its state; LeRobot's port calls it EEF velocity
 
 iamlab_cmu_pickup_insert_converted_externally_to_rlds:
   aliases: [iamlab_cmu_pickup_insert]
@@ -235,7 +264,10 @@ iamlab_cmu_pickup_insert_converted_externally_to_rlds:
   state:
     parts: ["observation.state[0:8]"]
     names: [joint_1, joint_2, joint_3, joint_4, joint_5, joint_6, joint_7, gripper]
+  action_encoding: absolute_eef_xyz_rpy_gripper
   action: ["action[0:3]", "quat2euler(action[3:7])", "action[7:8]"]
+  doubt: >-
+    the source describes its action as an end-effector position + quaternion (absolute); Octo/OpenVLA label it EEF_POS
 
 utaustin_mutex:
   fps: 20
@@ -245,6 +277,7 @@ utaustin_mutex:
   state:
     parts: ["observation.state[0:8]"]
     names: [joint_1, joint_2, joint_3, joint_4, joint_5, joint_6, joint_7, gripper]
+  action_encoding: delta_eef_xyz_rpy_gripper
   action: [action]
   gripper: [clip, invert]
 
@@ -256,6 +289,7 @@ berkeley_fanuc_manipulation:
   state:
     parts: ["observation.state[0:7]"]
     names: [joint_1, joint_2, joint_3, joint_4, joint_5, joint_6, gripper_open]
+  action_encoding: delta_eef_xyz_rpy_gripper
   action: [action, "invert(observation.state[6:7])"]
 
 cmu_stretch:
@@ -265,7 +299,10 @@ cmu_stretch:
   state:
     parts: [observation.state]
     names: [pos_0, pos_1, pos_2, gripper]
+  action_encoding: absolute_eef_xyz_rpy_gripper
   action: ["action[0:7]"]
+  doubt: >-
+    the source says ee pos + ee rot with no word of delta; recorded as an absolute pose, Octo/OpenVLA label it EEF_POS
 
 bc_z:
   fps: 10
@@ -274,6 +311,7 @@ bc_z:
   state:
     parts: [observation.present/xyz, observation.present/axis_angle, observation.present/sensed_close]
     names: [ee_x, ee_y, ee_z, ee_axis_angle_x, ee_axis_angle_y, ee_axis_angle_z, gripper_closed]
+  action_encoding: delta_eef_xyz_axis_angle_gripper
   action: ["action.future/xyz_residual[0:3]", "action.future/axis_angle_residual[0:3]",
            "invert(action.future/target_close[0:1])"]
 
@@ -286,7 +324,10 @@ fmb:
   state:
     parts: [observation.eef_pose, observation.state_gripper_pose]
     names: [ee_pose_0, ee_pose_1, ee_pose_2, ee_pose_3, ee_pose_4, ee_pose_5, ee_pose_6, gripper]
+  action_encoding: delta_eef_xyz_rpy_gripper
   action: [action]
+  doubt: >-
+    the source does not document its action; delta EEF as Octo/OpenVLA label it (EEF_POS), LeRobot's port calls it EEF velocity
 
 dobbe:
   fps: 3.75
@@ -295,7 +336,8 @@ dobbe:
   state:
     parts: [observation.state]
     names: [ee_x, ee_y, ee_z, ee_roll, ee_pitch, ee_yaw, gripper]
+  action_encoding: delta_eef_xyz_rpy_gripper
   action: [action]
   doubt: >-
     its one camera is a hand-held gripper camera: Octo maps it to `wrist`, OpenVLA to `primary`;
-    we follow OpenVLA (whose mixture the paper uses) so DobbE contributes history frames
+    we follow OpenVLA (whose mixture the paper uses) so DobbE contributes history frames; its action is undocumented: delta EEF as Octo/OpenVLA label it (EEF_POS)

@@ -1,8 +1,9 @@
 """One decoded RLDS episode -> the store's columns, following a registry recipe.
 
-Target conventions (Octo/OpenVLA's `EEF_POS`): action = [dx, dy, dz, droll, dpitch, dyaw,
-gripper] with the gripper absolute, 1 = open, 0 = closed; state = the recipe's parts with a
-name per dimension; images RGB uint8 per view slot; the instruction per frame.
+Target layout (Octo/OpenVLA's `EEF_POS`): action = 3 position dims, 3 rotation dims, gripper
+absolute with 1 = open, 0 = closed (what the numbers are per dataset: action_encodings.py);
+state = the recipe's parts with a name per dimension; images RGB uint8 per view slot; the
+instruction per frame.
 """
 
 from __future__ import annotations
@@ -15,10 +16,6 @@ import numpy as np
 from converters.oxe.registry import Part, Recipe
 from lola_data.errors import LolaDataError
 
-ACTION_NAMES = ["delta_ee_x", "delta_ee_y", "delta_ee_z", "delta_ee_roll", "delta_ee_pitch", "delta_ee_yaw",
-                "gripper_open"]
-
-
 class EpisodeError(LolaDataError):
     """A decoded episode cannot be standardized (empty, a key missing, wrong widths)."""
 
@@ -27,6 +24,7 @@ class EpisodeError(LolaDataError):
 class Standardized:
     columns: dict[str, np.ndarray]
     tasks: list[str]
+    gripper_clipped: int = 0  # frames whose gripper fell outside [0, 1] after the recipe's operations
 
     @property
     def length(self) -> int:
@@ -63,11 +61,19 @@ GRIPPER = {"binarize": binarize, "rel2abs": rel2abs, "invert": lambda x: 1 - x, 
 
 
 def quat2euler(q: np.ndarray) -> np.ndarray:
-    """(x, y, z, w) quaternions [T, 4] -> roll, pitch, yaw [T, 3] (intrinsic z-y-x, radians)."""
-    x, y, z, w = q.T
+    """(x, y, z, w) quaternions [T, 4] -> roll, pitch, yaw [T, 3] for R = Rz(yaw) Ry(pitch) Rx(roll),
+    as tensorflow_graphics' euler.from_quaternion (the references' conversion), gimbal lock included:
+    at pitch +-90 degrees only roll - yaw is defined, and it all goes to roll."""
+    x, y, z, w = q.astype(np.float64).T
+    r20 = 2 * (x * z - w * y)  # -sin(pitch)
     roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    pitch = np.arcsin(np.clip(2 * (w * y - z * x), -1, 1))
+    pitch = -np.arcsin(np.clip(r20, -1, 1))
     yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    lock = np.abs(np.abs(r20) - 1) < 1e-6
+    sign = np.where(r20 < 0, -1.0, 1.0)
+    roll = np.where(lock, np.arctan2(-sign * 2 * (x * y - w * z), -sign * 2 * (x * z + w * y)), roll)
+    pitch = np.where(lock, -sign * np.pi / 2, pitch)
+    yaw = np.where(lock, 0.0, yaw)
     return np.stack([roll, pitch, yaw], 1)
 
 
@@ -106,24 +112,38 @@ def _vector(steps: list[dict], parts: tuple[Part, ...]) -> np.ndarray:
     return np.concatenate([_part(steps, p) for p in parts], axis=1)
 
 
-def _instruction(value: Any, codepoints: bool) -> str:
-    if codepoints:
-        codes = np.asarray(value).astype(np.int64)
-        return bytes(codes[codes > 0].astype(np.uint8)).decode("utf-8", errors="replace")
-    return value.decode("utf-8", errors="replace") if isinstance(value, bytes) else str(value)
+def _instruction(value: Any, codepoints: bool, where: str) -> str:
+    if codepoints:  # UTF-8 bytes as int32, zero-padded: the text ends at the first 0
+        codes = np.asarray(value).astype(np.int64).ravel()
+        zeros = np.flatnonzero(codes == 0)
+        codes = codes[:zeros[0]] if zeros.size else codes
+        if ((codes < 0) | (codes > 255)).any():
+            raise EpisodeError(f"{where}: instruction holds values outside 0-255, not UTF-8 bytes")
+        value = bytes(codes.astype(np.uint8))
+    if not isinstance(value, bytes):
+        return str(value)
+    try:
+        return value.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise EpisodeError(f"{where}: instruction is not valid UTF-8 ({exc})") from exc
 
 
 def standardize(recipe: Recipe, episode: dict, where: str) -> Standardized | None:
     """Columns and per-frame tasks of one episode; None when the recipe's `keep_if` drops it."""
-    if recipe.keep_if and not bool(episode.get(recipe.keep_if, True)):
-        return None
+    if recipe.keep_if:
+        if recipe.keep_if not in episode:
+            raise EpisodeError(f"{where}: episode field {recipe.keep_if!r} is missing (registry entry "
+                               f"{recipe.name!r} keeps episodes by it)")
+        if not bool(episode[recipe.keep_if]):
+            return None
     steps = list(episode["steps"])
     if not steps:
         raise EpisodeError(f"{where}: empty episode (no steps)")
     try:
         state = _vector(steps, recipe.state)
         action = _vector(steps, recipe.action)
-        tasks = [_instruction(_lookup(s, recipe.language_key), recipe.language_codepoints) for s in steps]
+        tasks = [_instruction(_lookup(s, recipe.language_key), recipe.language_codepoints, f"{where}, step {t}")
+                 for t, s in enumerate(steps)]
         images = {slot: _column(steps, f"observation.{key}") for slot, key in recipe.cameras.items()}
     except KeyError as exc:
         raise EpisodeError(f"{where}: step key {exc.args[0]!r} is missing (registry entry {recipe.name!r})") from exc
@@ -139,6 +159,7 @@ def standardize(recipe: Recipe, episode: dict, where: str) -> Standardized | Non
         action[:-1, :6] = state[1:, :6] - state[:-1, :6]
         action, state, tasks = action[:-1], state[:-1], tasks[:-1]
         images = {k: v[:-1] for k, v in images.items()}
+    outside = int(((action[:, 6] < 0) | (action[:, 6] > 1)).sum())  # reported: the references leave these
     action[:, 6] = np.clip(action[:, 6], 0, 1)
     for slot, key in recipe.cameras.items():
         if key in recipe.bgr:
@@ -147,4 +168,4 @@ def standardize(recipe: Recipe, episode: dict, where: str) -> Standardized | Non
     if state.shape[1]:
         columns["observation.state"] = state
     columns.update({f"observation.images.{slot}": np.ascontiguousarray(img) for slot, img in images.items()})
-    return Standardized(columns, tasks)
+    return Standardized(columns, tasks, outside)
