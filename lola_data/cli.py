@@ -4,100 +4,121 @@ from __future__ import annotations
 
 import argparse
 import sys
+import traceback
 from pathlib import Path
 
+from lola_data import __version__
+from lola_data.cli_args import (DefaultsHelpFormatter, OneLineParser, comma_ints, comma_list, deprecated_alias,
+                                existing_dir, existing_file, int_in, nonneg_int, output_dir,
+                                output_file, positive_float, positive_int, store_datasets)
 from lola_data.errors import LolaDataError
+
+UNEXPECTED_EXIT = 70  # EX_SOFTWARE: an exception no check anticipated is a defect of lola-data
 
 
 def _inspect(args: argparse.Namespace) -> None:
     from lola_data.store.summary import render
 
-    print(render(Path(args.store)))
+    store_datasets(args.store)
+    print(render(args.store))
 
 
 def _validate(args: argparse.Namespace) -> None:
     from lola_data.store.validate import validate_store
 
-    for name, s in validate_store(Path(args.store)).items():
+    store_datasets(args.store)
+    for name, s in validate_store(args.store).items():
         print(f"ok  {name}: {s['episodes']} episodes, {s['frames']} frames, {s['tasks']} tasks")
 
 
 def _demo(args: argparse.Namespace) -> None:
     from lola_data.demo import run
 
-    run(Path(args.out))
+    run(args.out)
 
 
 def _convert_oxe(args: argparse.Namespace) -> None:
     from converters.oxe.convert import OxeOptions, run_oxe
 
-    opt = OxeOptions(datasets=args.datasets.split(",") if args.datasets else None, split=args.split,
-                     max_episodes=args.max_episodes, skip_bad=args.skip_bad, registry=_path(args.registry),
-                     ray=args.ray is not None, ray_address=args.ray or None, workers=args.workers,
+    opt = OxeOptions(datasets=args.datasets, split=args.split,
+                     max_episodes=args.max_episodes, skip_bad=args.skip_bad, registry=args.registry,
+                     ray=args.ray is not None, ray_address=args.ray or None, workers=args.ray_cpus,
                      cache=not args.no_cache)
     run_oxe(args.src, args.out, opt)
 
 
-def _converter(conv, name: str, help: str, src_help: str, jobs: str):
+def _converter(conv, name: str, help: str, src_help: str, jobs: str | None, src_type=existing_dir):
     """A `convert <name>` parser with the arguments every converter shares."""
-    c = conv.add_parser(name, help=help)
-    c.add_argument("src", help=src_help)
-    c.add_argument("--out", required=True, help="the store")
-    c.add_argument("--ray", nargs="?", const="", metavar="ADDRESS",
-                   help=f"run {jobs} jobs on Ray (a local cluster when no address is given)")
-    c.add_argument("--workers", type=int, default=2, help="CPUs of the local Ray cluster (default 2)")
+    c = conv.add_parser(name, help=help, description=help)
+    c.add_argument("src", type=src_type, help=src_help)
+    _required(c).add_argument("--out", required=True, type=output_dir, metavar="STORE",
+                              help="the store to write into (created if absent; datasets already there are resumed)")
+    if jobs:
+        c.add_argument("--ray", nargs="?", const="", metavar="ADDRESS",
+                       help=f"run {jobs} jobs on Ray (a local cluster when no address is given)")
+        c.add_argument("--ray-cpus", type=positive_int, default=2, metavar="N",
+                       help="CPUs of the local Ray cluster started by --ray")
+        c.add_argument("--workers", dest="ray_cpus", type=positive_int, action=deprecated_alias("--ray-cpus"),
+                       help=argparse.SUPPRESS)
     c.add_argument("--no-cache", action="store_true", help="do not build the sampling cache afterwards")
     return c
+
+
+def _required(parser: argparse.ArgumentParser):
+    """The group that lists a verb's required options apart from the optional ones in --help."""
+    return parser.add_argument_group("required options")
 
 
 def _add_convert_oxe(conv) -> None:
     c = _converter(conv, "oxe", "Open X-Embodiment RLDS (TFDS folders) -> store, no TensorFlow",
                    "a TFDS data_dir (<name>/<version>/...) or one dataset's version folder", "shard")
-    c.add_argument("--datasets", help="comma-separated names or aliases (default: every registry dataset in SRC)")
-    c.add_argument("--split", default="train")
-    c.add_argument("--max-episodes", type=int, help="at most this many episodes per dataset (the first ones)")
+    c.add_argument("--datasets", type=comma_list, metavar="A,B",
+                   help="comma-separated names or aliases (default: every registry dataset in SRC)")
+    c.add_argument("--split", default="train", help="TFDS split to convert")
+    c.add_argument("--max-episodes", type=positive_int, metavar="N",
+                   help="at most this many episodes per dataset, the first ones (default: all)")
     c.add_argument("--skip-bad", action="store_true", help="skip corrupt shards/episodes, list them in the report")
-    c.add_argument("--registry", help="YAML overriding or adding registry entries (see converters/oxe/registry.yaml)")
+    c.add_argument("--registry", type=existing_file, metavar="YAML",
+                   help="YAML overriding or adding registry entries (see converters/oxe/registry.yaml)")
     c.set_defaults(func=_convert_oxe)
 
 
 def _convert_agibot(args: argparse.Namespace) -> None:
     from converters.agibot.convert import AgibotOptions, run_agibot
-    from converters.agibot.layout import DEFAULT_CAMERAS
+    from converters.agibot.layout import CAMERAS, DEFAULT_CAMERAS
 
-    try:
-        tasks = [int(t) for t in args.tasks.split(",")] if args.tasks else None
-    except ValueError:
-        raise LolaDataError(f"--tasks takes comma-separated task ids, got {args.tasks!r}") from None
-    cameras = tuple(args.cameras.split(",")) if args.cameras else DEFAULT_CAMERAS
-    run_agibot(args.src, args.out, AgibotOptions(tasks=tasks, cameras=cameras, ray=args.ray is not None,
-                                                 ray_address=args.ray or None, workers=args.workers,
+    from lola_data.cli_args import check_names
+
+    cameras = tuple(args.cameras) if args.cameras else DEFAULT_CAMERAS
+    check_names("AgiBot camera", cameras, CAMERAS, "--cameras")
+    run_agibot(args.src, args.out, AgibotOptions(tasks=args.tasks, cameras=cameras, ray=args.ray is not None,
+                                                 ray_address=args.ray or None, workers=args.ray_cpus,
                                                  cache=not args.no_cache))
 
 
 def _add_convert_agibot(conv) -> None:
     c = _converter(conv, "agibot", "AgiBot World raw release (task JSON + h5 + mp4) -> store",
                    "the release root (task_info/, observations/, proprio_stats/, parameters/)", "episode")
-    c.add_argument("--tasks", help="comma-separated task ids (default: all)")
-    c.add_argument("--cameras", help="comma-separated cameras (default: head,hand_left,hand_right; fisheye opt-in)")
+    c.add_argument("--tasks", type=comma_ints, metavar="ID,ID", help="comma-separated task ids (default: all)")
+    c.add_argument("--cameras", type=comma_list, metavar="CAM,CAM",
+                   help="comma-separated cameras (default: head,hand_left,hand_right; fisheye opt-in)")
     c.set_defaults(func=_convert_agibot)
 
 
 def _convert_franka(args: argparse.Namespace) -> None:
     from converters.franka.convert import FrankaOptions, run_franka
 
-    run_franka(args.src, args.out, FrankaOptions(topics=_path(args.topics), fps=args.fps, instruction=args.instruction,
+    run_franka(args.src, args.out, FrankaOptions(topics=args.topics, fps=args.fps, instruction=args.instruction,
                                                  cache=not args.no_cache))
 
 
 def _add_convert_franka(conv) -> None:
-    c = conv.add_parser("franka", help="Franka teleop logs (.mcap files, folders of them, rosbag2 folders) -> store")
-    c.add_argument("src", help="an .mcap file, a folder of them, or a rosbag2 folder")
-    c.add_argument("--out", required=True, help="the store")
-    c.add_argument("--topics", help="topic map YAML (roles -> topics, tolerances; see docs/teleop.md)")
-    c.add_argument("--fps", type=int, default=20)
+    c = _converter(conv, "franka", "Franka teleop logs (.mcap files, folders of them, rosbag2 folders) -> store",
+                   "an .mcap file, a folder of them, or a rosbag2 folder", None, Path)
+    c.add_argument("--topics", type=existing_file, metavar="YAML",
+                   help="topic map YAML (roles -> topics, tolerances; see docs/teleop.md)")
+    c.add_argument("--fps", type=positive_int, default=20, help="frame rate the logs are resampled to")
     c.add_argument("--instruction", help="instruction for logs without our episode metadata")
-    c.add_argument("--no-cache", action="store_true", help="do not build the sampling cache afterwards")
     c.set_defaults(func=_convert_franka)
 
 
@@ -126,15 +147,16 @@ def _group(sub, name: str, help: str):
 
 def _add_teleop(sub) -> None:
     s = _group(sub, "teleop", "Xbox teleoperation and the 20 Hz MCAP recorder").add_parser(
-        "record", help="record one episode to MCAP")
-    s.add_argument("--backend", default="sim", help="robot backend (sim)")
-    s.add_argument("--input", required=True, help="scripted:PATH, replay:FILE.mcap or gamepad[:INDEX]")
-    s.add_argument("--out", required=True, help="episode .mcap")
-    s.add_argument("--instruction", required=True)
+        "record", help="record one episode to MCAP", description="record one teleoperated episode to MCAP")
+    s.add_argument("--backend", default="sim", help="robot backend (only the simulated FR3, sim, ships)")
+    req = _required(s)
+    req.add_argument("--input", required=True, help="scripted:PATH, replay:FILE.mcap or gamepad[:INDEX]")
+    req.add_argument("--out", required=True, type=output_file, metavar="EP.mcap", help="the episode file to write")
+    req.add_argument("--instruction", required=True, help="the episode's language instruction")
     s.add_argument("--subtasks", help="sub-task names separated by ';' (X marks the boundaries)")
-    s.add_argument("--seconds", type=float, default=30.0, help="at most this long (B ends earlier)")
+    s.add_argument("--seconds", type=positive_float, default=30.0, help="at most this long (B ends earlier)")
     s.add_argument("--profile", default="sdl", choices=["sdl", "xpad"], help="joy layout of replayed input")
-    s.add_argument("--deadman", help="hold this button to move (e.g. back)")
+    s.add_argument("--deadman", help="hold this button to move, e.g. back (default: none, always live)")
     s.set_defaults(func=_teleop_record)
 
 
@@ -146,32 +168,67 @@ def _train(args: argparse.Namespace) -> None:
     cfg = load_config(args.config)
     model = replace(cfg.model, salr=cfg.model.salr and not args.no_salr, history=cfg.model.history and not args.no_history,
                     freeze_vlm=cfg.model.freeze_vlm or args.freeze_vlm)
-    cfg = replace(cfg, model=model, steps=args.steps or cfg.steps, global_batch=args.global_batch or cfg.global_batch,
-                  strategy=args.strategy or cfg.strategy)
+    cfg = replace(cfg, model=model, steps=_given(args.steps, cfg.steps), global_batch=_given(args.batch_size, cfg.global_batch),
+                  seed=_given(args.seed, cfg.seed), num_workers=_given(args.workers, cfg.num_workers),
+                  strategy=_given(args.strategy, cfg.strategy))
     if args.params:
         from lola_data.train.report import parameter_report, render_report
 
         print(render_report(args.config, parameter_report(cfg.model)))
         return
-    if not args.store or not args.spec or not args.out:
-        raise LolaDataError("train needs --store, --spec and --out (or --params for the parameter report)")
+    missing = [f"--{k}" for k in ("store", "spec", "out") if getattr(args, k) is None]
+    if missing:
+        raise LolaDataError(f"train needs {', '.join(missing)} (or --params for the parameter report alone)")
     from lola_data.train.trainer import train
 
-    result = train(cfg, args.store, args.spec, args.out, resume=not args.fresh, overfit=args.overfit)
+    source = "--batch-size" if args.batch_size is not None else f"config {args.config}"
+    print(f"train: config {args.config}, {cfg.steps} steps, global batch {cfg.global_batch} ({source}), "
+          f"seed {cfg.seed}, {cfg.num_workers} DataLoader workers -> {args.out}")
+    result = train(cfg, args.store, args.spec, args.out, resume=not args.fresh, overfit=args.overfit,
+                   allow_missing=args.allow_missing)
     if result.losses:
         print(f"trained {result.steps} steps: loss {result.losses[0]:.4f} -> {result.losses[-1]:.4f}, "
-              f"{result.samples_per_second:.1f} samples/s; curve: {result.out / 'loss.png'}")
+              f"{result.samples_per_second:.1f} samples/s; checkpoint: {result.out / 'checkpoint.pt'}; "
+              f"curve: {result.out / 'loss.png'}")
+    else:
+        print(f"nothing to train: {result.out / 'checkpoint.pt'} is already at step {result.steps} "
+              f"(raise --steps to continue, or pass --fresh to start over)")
+
+
+def _given(value, default):
+    """The flag's value when it was passed (0 included), else the default."""
+    return default if value is None else value
+
+
+def _data_flags(s: argparse.ArgumentParser, defaults_from: str, workers_default: str, required: bool) -> None:
+    """The data flags `mix` and `train` share, with one meaning each."""
+    group = _required(s) if required else s
+    group.add_argument("--store", type=existing_dir, required=required, help="the store (a folder of datasets)"
+                       + ("" if required else "; required unless --params"))
+    group.add_argument("--spec", type=existing_file, required=required, help="mixture spec YAML (see mixtures/)"
+                       + ("" if required else "; required unless --params"))
+    s.add_argument("--batch-size", type=positive_int, metavar="B",
+                   help=f"the global batch, summed over ranks (default: the {defaults_from}'s)")
+    s.add_argument("--seed", type=nonneg_int, help=f"the stream's seed (default: the {defaults_from}'s)")
+    s.add_argument("--workers", type=nonneg_int, metavar="N",
+                   help=f"DataLoader worker processes that assemble samples (default: {workers_default})")
+    s.add_argument("--allow-missing", action="store_true",
+                   help="renormalize over the spec's datasets present in the store, with a warning")
 
 
 def _add_train(sub) -> None:
-    s = sub.add_parser("train", help="train LoLA on a mixture (torchrun-ready)")
+    s = sub.add_parser("train", help="train LoLA on a mixture (torchrun-ready)",
+                       description="Train LoLA on a mixture (torchrun-ready). An existing checkpoint in --out resumes.",
+                       usage="%(prog)s --store STORE --spec SPEC --out RUN [options]\n"
+                             "       %(prog)s --params [--config C]")
     s.add_argument("--config", default="tiny", help="tiny, lola-10b, or a YAML path")
-    s.add_argument("--store")
-    s.add_argument("--spec")
-    s.add_argument("--out", help="run folder (checkpoint, log, loss curve); an existing checkpoint resumes")
-    s.add_argument("--steps", type=int)
-    s.add_argument("--global-batch", type=int)
-    s.add_argument("--strategy", choices=["ddp", "fsdp"])
+    _data_flags(s, "config", "the config's", required=False)
+    s.add_argument("--out", type=output_dir, metavar="RUN",
+                   help="run folder (checkpoint, log, loss curve); required unless --params")
+    s.add_argument("--steps", type=positive_int, help="train until this step (default: the config's)")
+    s.add_argument("--global-batch", dest="batch_size", type=positive_int, action=deprecated_alias("--batch-size"),
+                   help=argparse.SUPPRESS)
+    s.add_argument("--strategy", choices=["ddp", "fsdp"], help="multi-GPU strategy (default: the config's)")
     s.add_argument("--no-salr", action="store_true", help="ablation: an MLP head adapter instead of SALR")
     s.add_argument("--no-history", action="store_true", help="ablation: current frames only")
     s.add_argument("--freeze-vlm", action="store_true", help="ablation: do not train the VLM")
@@ -184,47 +241,51 @@ def _add_train(sub) -> None:
 def _mix(args: argparse.Namespace) -> None:
     from lola_data.stream.run import MixOptions, run_mix
 
+    if args.rank >= args.world_size:
+        raise LolaDataError(f"--rank {args.rank} is not below --world-size {args.world_size} (ranks count from 0)")
     opt = MixOptions(samples=args.samples, seed=args.seed, rank=args.rank, world_size=args.world_size,
                      start_step=args.start_step, batch_size=args.batch_size, allow_missing=args.allow_missing,
-                     index_only=args.index_only, workers=args.workers, report=_path(args.report),
-                     dump_index=_path(args.dump_index), preview=_path(args.preview))
+                     index_only=args.index_only, workers=_given(args.workers, 0), report=args.report,
+                     dump_index=args.dump_index, preview=args.preview)
     run_mix(args.spec, args.store, opt)
     for what, p in (("report", opt.report), ("index", opt.dump_index), ("preview", opt.preview)):
         if p:
             print(f"{what}: {p}")
 
 
-def _path(p: str | None) -> Path | None:
-    return Path(p) if p else None
-
-
 def _add_mix(sub) -> None:
-    s = sub.add_parser("mix", help="sample a mixture spec from a store, exactly as training would")
-    s.add_argument("--spec", required=True, help="mixture spec YAML (see mixtures/)")
-    s.add_argument("--store", required=True)
-    s.add_argument("--samples", type=int, default=10_000, help="samples to produce on this rank (default 10000)")
-    s.add_argument("--seed", type=int, help="override the spec's seed")
-    s.add_argument("--rank", type=int, default=0)
-    s.add_argument("--world-size", type=int, default=1)
-    s.add_argument("--start-step", type=int, default=0, help="first global batch (resume point)")
-    s.add_argument("--batch-size", type=int, help="global batch size (default: the spec's)")
-    s.add_argument("--workers", type=int, default=0, help="DataLoader worker processes for assembly")
-    s.add_argument("--report", help="write the JSON report here")
-    s.add_argument("--dump-index", help="write one parquet row per sample here")
-    s.add_argument("--preview", help="write a PNG: one row per dataset and target vs realized fractions")
-    s.add_argument("--allow-missing", action="store_true", help="renormalize over the spec's datasets in the store")
+    s = sub.add_parser("mix", help="sample a mixture spec from a store, exactly as training would",
+                       description="Sample a mixture spec from a store, assembling every sample as training would; "
+                                   "print per-dataset target vs realized counts.")
+    _data_flags(s, "spec", "0, in the main process", required=True)
+    s.add_argument("--samples", type=positive_int, default=10_000, help="samples to produce on this rank")
+    s.add_argument("--rank", type=nonneg_int, default=0, help="this rank, from 0 to --world-size - 1")
+    s.add_argument("--world-size", type=positive_int, default=1, help="ranks sharing each global batch")
+    s.add_argument("--start-step", type=nonneg_int, default=0, help="first global batch (resume point)")
+    s.add_argument("--report", type=output_file, metavar="JSON", help="write the JSON report here")
+    s.add_argument("--dump-index", type=output_file, metavar="PARQUET", help="write one parquet row per sample here")
+    s.add_argument("--preview", type=output_file, metavar="PNG",
+                   help="write a PNG: one row per dataset and target vs realized fractions")
     s.add_argument("--index-only", action="store_true", help="schedule only; skip frame decoding and assembly")
     s.set_defaults(func=_mix)
 
 
 def _cache_build(args: argparse.Namespace) -> None:
     from lola_data.cache import CacheOptions, build_store_cache
+    from lola_data.cli_args import check_names
+    from lola_data.store.reader import Store
 
+    names = store_datasets(args.store)
+    check_names("dataset", args.datasets or (), names, str(args.store))
+    if args.history_cameras:
+        store = Store(args.store)
+        cameras = {f.key.removeprefix("observation.images.") for n in (args.datasets or names)
+                   for f in store.open(n).features.user if f.is_visual}
+        check_names("camera", args.history_cameras, cameras, "--history-cameras")
     opt = CacheOptions(image_size=args.image_size, image_format=args.image_format, history_size=args.history_size,
                        history_format=args.history_format, resize=args.resize, jpeg_quality=args.jpeg_quality,
-                       history_cameras=tuple(args.history_cameras.split(",")) if args.history_cameras else None)
-    names = args.datasets.split(",") if args.datasets else None
-    for name, m in build_store_cache(args.store, names, opt, force=args.force).items():
+                       history_cameras=tuple(args.history_cameras) if args.history_cameras else None)
+    for name, m in build_store_cache(args.store, args.datasets, opt, force=args.force).items():
         total = sum(m["bytes"].values())
         print(f"ok  {name}: {m['frames']} frames, {len(m['cameras'])} cameras, {total / 2**20:.1f} MiB "
               f"({m['build_seconds']}s), resize {opt.resize}")
@@ -232,16 +293,21 @@ def _cache_build(args: argparse.Namespace) -> None:
 
 def _add_cache(sub) -> None:
     s = _group(sub, "cache", "the sampling cache in each dataset's lola/ sidecar").add_parser(
-        "build", help="build (or refresh when stale) the sampling cache")
-    s.add_argument("store")
-    s.add_argument("--datasets", help="comma-separated dataset names (default: all)")
-    s.add_argument("--resize", default="stretch", choices=["stretch", "pad", "crop"])
-    s.add_argument("--image-size", type=int, default=224)
-    s.add_argument("--history-size", type=int, default=112)
-    s.add_argument("--image-format", default="jpeg", choices=["jpeg", "raw"])
-    s.add_argument("--history-format", default="raw", choices=["jpeg", "raw"])
-    s.add_argument("--history-cameras", help="comma-separated cameras that get a history rendition (default: all)")
-    s.add_argument("--jpeg-quality", type=int, default=90)
+        "build", help="build (or refresh when stale) the sampling cache",
+        description="Build (or refresh when stale) each dataset's sampling cache in <dataset>/lola/cache.")
+    s.add_argument("store", type=existing_dir, help="the store (a folder of datasets)")
+    s.add_argument("--datasets", type=comma_list, metavar="A,B", help="comma-separated dataset names (default: all)")
+    s.add_argument("--resize", default="stretch", choices=["stretch", "pad", "crop"],
+                   help="how frames of another aspect ratio become square")
+    s.add_argument("--image-size", type=int_in(16, 1024), default=224, metavar="PX",
+                   help="side of the current-view rendition, 16..1024")
+    s.add_argument("--history-size", type=int_in(16, 1024), default=112, metavar="PX",
+                   help="side of the history rendition, 16..1024")
+    s.add_argument("--image-format", default="jpeg", choices=["jpeg", "raw"], help="storage of the current views")
+    s.add_argument("--history-format", default="raw", choices=["jpeg", "raw"], help="storage of the history frames")
+    s.add_argument("--history-cameras", type=comma_list, metavar="CAM,CAM",
+                   help="comma-separated cameras that get a history rendition (default: all)")
+    s.add_argument("--jpeg-quality", type=int_in(1, 100), default=90, metavar="Q", help="JPEG quality, 1..100")
     s.add_argument("--force", action="store_true", help="rebuild even when the cache is fresh")
     s.set_defaults(func=_cache_build)
 
@@ -249,27 +315,45 @@ def _add_cache(sub) -> None:
 def _bench(args: argparse.Namespace) -> None:
     from lola_data.stream.bench import BenchOptions, run_bench
 
-    run_bench(BenchOptions(out=Path(args.out), samples=args.samples, workers=tuple(args.workers),
-                           rss_samples=args.rss_samples, lerobot_python=args.lerobot_python, report=_path(args.report)))
+    run_bench(BenchOptions(out=args.out, samples=args.samples, workers=tuple(args.workers),
+                           rss_samples=args.rss_samples, lerobot_python=args.lerobot_python, report=args.report))
 
 
 def _add_bench(sub) -> None:
     s = sub.add_parser("bench", help="stream throughput, decode floor, RSS, and LeRobot 0.6.1 on the same store")
-    s.add_argument("--out", default="build/bench", help="folder for the generated benchmark store")
-    s.add_argument("--samples", type=int, default=2048, help="samples per measurement")
-    s.add_argument("--workers", type=int, nargs="+", default=[0, 1, 2])
-    s.add_argument("--rss-samples", type=int, default=20_000, help="samples for the RSS-growth run (0 skips it)")
-    s.add_argument("--lerobot-python", help="python of a venv with lerobot 0.6.1 (runs the peer)")
-    s.add_argument("--report", help="write the figures as JSON here")
+    s.add_argument("--out", type=output_dir, default=Path("build/bench"),
+                   help="folder for the generated benchmark store")
+    s.add_argument("--samples", type=positive_int, default=2048, help="samples per measurement")
+    s.add_argument("--workers", type=nonneg_int, nargs="+", default=[0, 1, 2], metavar="N",
+                   help="DataLoader worker counts to measure, one run each")
+    s.add_argument("--rss-samples", type=nonneg_int, default=20_000, help="samples for the RSS-growth run (0 skips it)")
+    s.add_argument("--lerobot-python", type=existing_file, metavar="PY",
+                   help="python of a venv with lerobot 0.6.1 (runs the peer; default: no peer)")
+    s.add_argument("--report", type=output_file, metavar="JSON", help="write the figures as JSON here")
     s.set_defaults(func=_bench)
 
 
+def _finish(parser: argparse.ArgumentParser) -> None:
+    """Every parser shows its defaults, and every verb takes --debug where users type it: at the end."""
+    parser.formatter_class = DefaultsHelpFormatter
+    subs = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    if not subs and not any("--debug" in a.option_strings for a in parser._actions):
+        parser.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                            help="show the full traceback of an error")
+    for a in subs:
+        for child in dict.fromkeys(a.choices.values()):
+            _finish(child)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="lola-data", description="Robot data for LoLA-style VLA pretraining.")
-    sub = p.add_subparsers(dest="command", required=True)
+    p = OneLineParser(prog="lola-data", description="Robot data for LoLA-style VLA pretraining: convert sources "
+                      "into a LeRobot v3.0 store, sample the paper's mixture exactly, stream it into PyTorch, train.")
+    p.add_argument("--version", action="version", version=f"lola-data {__version__}")
+    p.add_argument("--debug", action="store_true", help="show the full traceback of an error")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     conv = sub.add_parser("convert", help="convert a source format into the store").add_subparsers(
-        dest="source", required=True)
+        dest="source", required=True, metavar="SOURCE")
     _add_convert_oxe(conv)
     _add_convert_agibot(conv)
     _add_convert_franka(conv)
@@ -282,29 +366,41 @@ def build_parser() -> argparse.ArgumentParser:
     _add_teleop(sub)
 
     s = sub.add_parser("inspect", help="a table of the datasets in a store")
-    s.add_argument("store")
+    s.add_argument("store", type=existing_dir, help="the store (a folder of datasets)")
     s.set_defaults(func=_inspect)
 
     s = sub.add_parser("validate", help="check every invariant of every dataset in a store")
-    s.add_argument("store")
+    s.add_argument("store", type=existing_dir, help="the store (a folder of datasets)")
     s.set_defaults(func=_validate)
 
     s = sub.add_parser("demo", help="run the whole pipeline on generated data")
-    s.add_argument("--out", default="demo-out", help="folder for sources, store and reports (default: demo-out)")
+    s.add_argument("--out", type=output_dir, default=Path("demo-out"), help="folder for sources, store and reports")
     s.set_defaults(func=_demo)
+    _finish(p)
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    try:
+        args = build_parser().parse_args(argv)
+    except SystemExit as exc:  # --help, --version, or a usage error already printed in one line
+        return exc.code if isinstance(exc.code, int) else 0
     try:
         args.func(args)
     except LolaDataError as exc:
         print(f"lola-data: error: {exc}", file=sys.stderr)
+        if getattr(args, "debug", False):
+            traceback.print_exc()
         return exc.exit_code
     except KeyboardInterrupt:
         print("lola-data: interrupted; re-run the same command to resume", file=sys.stderr)
         return 130
+    except Exception as exc:  # anything else is a defect: one line, the traceback on request
+        if getattr(args, "debug", False):
+            traceback.print_exc()
+        print(f"lola-data: error: unexpected {type(exc).__name__}: {exc} (a defect of lola-data; "
+              f"re-run with --debug for the traceback)", file=sys.stderr)
+        return UNEXPECTED_EXIT
     return 0
 
 

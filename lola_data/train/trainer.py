@@ -16,6 +16,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import sys
 import time
 from collections import Counter
 from contextlib import nullcontext
@@ -139,14 +140,16 @@ def load_checkpoint(path: Path, model: nn.Module, opt) -> dict:
 
 
 def train(cfg: TrainConfig, store: str | Path, spec: str | Path, out: str | Path, *, resume: bool = True,
-          overfit: bool = False, log=print) -> RunResult:
+          overfit: bool = False, allow_missing: bool = False, log=print) -> RunResult:
     rank, world, device = _setup_distributed()
     out = Path(out)
     if rank == 0:
         out.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(cfg.seed)  # identical initial weights on every rank
     loader = make_dataloader(store, spec, cfg.global_batch, rank=rank, world_size=world,
-                             num_workers=cfg.num_workers, seed=cfg.seed)
+                             num_workers=cfg.num_workers, seed=cfg.seed, allow_missing=allow_missing)
+    if rank == 0 and loader.plan.mixture.warning:
+        print(f"lola-data: warning: {loader.plan.mixture.warning}", file=sys.stderr)
     sample = loader.plan.spec.sample
     if (sample.action_horizon, sample.action_width, sample.state_width) != \
             (cfg.model.action.horizon, cfg.model.action.dim, cfg.model.state_dim):

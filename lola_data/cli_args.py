@@ -1,0 +1,173 @@
+"""Argument checking for every `lola-data` verb: typed argparse `type=` callables, a parser
+whose errors are one line, and a help formatter that shows every default.
+
+A `type=` callable raises `argparse.ArgumentTypeError`; argparse names the flag, so a bad value
+reads `lola-data mix: error: argument --samples: must be an integer >= 1, got '0'`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import difflib
+import sys
+from pathlib import Path
+from typing import Callable, Iterable, NoReturn
+
+from lola_data.errors import LolaDataError
+
+USAGE_EXIT = 2  # a malformed command line, as argparse and POSIX tools use
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """An ArgumentParser whose usage errors are one line on stderr, with a pointer to --help."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(USAGE_EXIT, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+class DefaultsHelpFormatter(argparse.HelpFormatter):
+    """Appends `(default: X)` to every option with a real default (not None, not a flag's False)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        default = action.default
+        if "%(default)" in text or default in (None, False, argparse.SUPPRESS) or action.nargs == 0:
+            return text
+        shown = " ".join(map(str, default)) if isinstance(default, (list, tuple)) else "%(default)s"
+        return f"{text} (default: {shown})"
+
+
+def _integer(text: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
+
+
+def int_at_least(low: int) -> Callable[[str], int]:
+    def check(text: str) -> int:
+        v = _integer(text)
+        if v < low:
+            raise argparse.ArgumentTypeError(f"must be an integer >= {low}, got {text!r}")
+        return v
+    check.__name__ = f"integer >= {low}"
+    return check
+
+
+positive_int = int_at_least(1)
+nonneg_int = int_at_least(0)
+
+
+def int_in(low: int, high: int) -> Callable[[str], int]:
+    def check(text: str) -> int:
+        v = _integer(text)
+        if not low <= v <= high:
+            raise argparse.ArgumentTypeError(f"must be an integer from {low} to {high}, got {text!r}")
+        return v
+    check.__name__ = f"integer {low}..{high}"
+    return check
+
+
+def positive_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    if not v > 0 or v == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a number > 0, got {text!r}")
+    return v
+
+
+def existing_dir(text: str) -> Path:
+    p = Path(text)
+    if not p.exists():
+        raise argparse.ArgumentTypeError(f"{text}: no such folder")
+    if not p.is_dir():
+        raise argparse.ArgumentTypeError(f"{text}: is a file, not a folder")
+    return p
+
+
+def existing_file(text: str) -> Path:
+    p = Path(text)
+    if not p.exists():
+        raise argparse.ArgumentTypeError(f"{text}: no such file")
+    if p.is_dir():
+        raise argparse.ArgumentTypeError(f"{text}: is a folder, not a file")
+    return p
+
+
+def output_dir(text: str) -> Path:
+    """A folder to create or add to: not a file, and under a folder that exists or can be made."""
+    p = Path(text)
+    if p.exists() and not p.is_dir():
+        raise argparse.ArgumentTypeError(f"{text}: is a file, not a folder")
+    parent = next((a for a in p.absolute().parents if a.exists()), None)
+    if parent is not None and not parent.is_dir():
+        raise argparse.ArgumentTypeError(f"{text}: {parent} is a file, not a folder")
+    return p
+
+
+def output_file(text: str) -> Path:
+    """A file to write: its folder must exist, and it must not be a folder itself."""
+    p = Path(text)
+    if p.is_dir():
+        raise argparse.ArgumentTypeError(f"{text}: is a folder, not a file")
+    if not p.absolute().parent.is_dir():
+        raise argparse.ArgumentTypeError(f"{text}: the folder {p.parent} does not exist")
+    return p
+
+
+def comma_list(text: str) -> list[str]:
+    items = [t.strip() for t in text.split(",")]
+    if not text.strip() or any(not t for t in items):
+        raise argparse.ArgumentTypeError(f"must be comma-separated names without blanks, got {text!r}")
+    return items
+
+
+def comma_ints(text: str) -> list[int]:
+    try:
+        return [int(t) for t in comma_list(text)]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be comma-separated integers, got {text!r}") from None
+
+
+def did_you_mean(word: str, choices: Iterable[str]) -> str:
+    """` (did you mean 'x'?)`, or the list of choices when nothing is close."""
+    choices = sorted(set(choices))
+    close = difflib.get_close_matches(word, choices, n=1, cutoff=0.6)
+    if close:
+        return f" (did you mean {close[0]!r}?)"
+    return f" (known: {', '.join(choices)})" if choices else " (none known)"
+
+
+def check_names(what: str, names: Iterable[str], known: Iterable[str], where: str) -> None:
+    """Every name is known, or a one-line error with the closest known one."""
+    known = list(known)
+    for n in names:
+        if n not in known:
+            raise LolaDataError(f"{where}: no {what} {n!r}{did_you_mean(n, known)}")
+
+
+def store_datasets(store: Path) -> list[str]:
+    """The datasets of a store folder; an empty folder or one dataset's folder is an error."""
+    from lola_data.store.reader import Store
+
+    names = Store(store).dataset_names()
+    if names:
+        return names
+    if (store / "meta" / "info.json").exists():
+        raise LolaDataError(f"{store}: is one dataset's folder, not a store; pass the folder above it "
+                            f"({store.absolute().parent})")
+    raise LolaDataError(f"{store}: no datasets here (a store holds <dataset>/meta/info.json folders; "
+                        f"`lola-data convert` writes them)")
+
+
+def deprecated_alias(new: str) -> type[argparse.Action]:
+    """An option kept for one release: stores into `new`'s destination and says so on stderr."""
+
+    class Alias(argparse.Action):
+        def __call__(self, parser, namespace, values, option_string=None):
+            print(f"lola-data: warning: {option_string} is deprecated; use {new}", file=sys.stderr)
+            setattr(namespace, self.dest, values)
+
+    return Alias
