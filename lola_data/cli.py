@@ -163,8 +163,13 @@ def _add_teleop(sub) -> None:
 def _train(args: argparse.Namespace) -> None:
     from dataclasses import replace
 
-    from lola_data.train.config import load_config
+    from lola_data.cli_args import did_you_mean
+    from lola_data.train.config import CONFIGS, load_config
 
+    known = [p.stem for p in CONFIGS.glob("*.yaml")]
+    if args.config not in known and not Path(args.config).is_file():
+        raise LolaDataError(f"--config: no training config {args.config!r}{did_you_mean(args.config, known)}; "
+                            f"or pass a YAML path")
     cfg = load_config(args.config)
     model = replace(cfg.model, salr=cfg.model.salr and not args.no_salr, history=cfg.model.history and not args.no_history,
                     freeze_vlm=cfg.model.freeze_vlm or args.freeze_vlm)

@@ -38,7 +38,14 @@ class ScriptedInput:
                 doc = yaml.safe_load(Path(path).read_text()) or {}
             except (OSError, yaml.YAMLError) as exc:
                 raise LolaDataError(f"{path}: cannot read the input script ({exc})") from exc
-            steps, profile = doc.get("steps", []), doc.get("profile", profile)
+            if isinstance(doc, list):
+                steps = doc
+            elif isinstance(doc, dict):
+                steps, profile = doc.get("steps", []), doc.get("profile", profile)
+            else:
+                raise LolaDataError(f"{path}: an input script is a list of steps or a mapping with steps:")
+            if not steps:
+                raise LolaDataError(f"{path}: the input script has no steps")
         if profile not in PROFILES:
             raise LolaDataError(f"unknown controller profile {profile!r} (known: {', '.join(PROFILES)})")
         self.profile, self.segments, t = profile, [], 0.0

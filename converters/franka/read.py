@@ -11,6 +11,7 @@ AnyReader. Stamps: the message header's stamp when set, else the log time.
 from __future__ import annotations
 
 import json
+import struct
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -146,7 +147,7 @@ def _read_mcap(path: Path, roles: dict[str, tuple[str, ...]]):
                     if channels.get(rec.channel_id) is not None and channels[rec.channel_id].topic in wanted:
                         raw.setdefault(rec.channel_id, []).append((position, rec.log_time, rec.data))
                     position += 1
-    except (McapError, EOFError, ValueError, OSError) as exc:
+    except (McapError, EOFError, ValueError, OSError, struct.error) as exc:
         if position == 0:
             raise LogError(f"{path}: not a readable MCAP file ({type(exc).__name__}: {exc})") from exc
         warnings.append(f"{path.name}: truncated or damaged after {position} messages "

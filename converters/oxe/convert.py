@@ -68,6 +68,8 @@ def find_sources(src: Path, registry: Registry, names: list[str] | None) -> list
     if is_dataset_dir(src) or (src / "dataset_info.json").exists() or (src / "features.json").exists():
         RldsDataset(src)  # a half dataset folder gets its own error
         found = {src.parent.name: src}
+    elif (v := _latest_version(src)) is not None:  # one dataset's name folder (<name>/<version>/)
+        found = {src.name: v}
     else:
         found = {p.name: v for p in sorted(src.iterdir()) if p.is_dir() and (v := _latest_version(p))}
         if not found:

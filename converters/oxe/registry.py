@@ -100,6 +100,8 @@ def _recipe(name: str, d: dict) -> Recipe:
         raise RegistryError(f"{where}: unknown gripper operation in {list(ops)} (known: {', '.join(GRIPPER_OPS)})")
     state = d.get("state") or {"parts": [], "names": []}
     lang = d.get("language") or {}
+    if not isinstance(d.get("fps"), (int, float)) or isinstance(d["fps"], bool) or not d["fps"] > 0:
+        raise RegistryError(f"{where}: fps must be a number > 0, got {d.get('fps')!r}")
     return Recipe(name=name, fps=float(d["fps"]), cameras=cams, language_key=lang.get("key", "language_instruction"),
                   language_codepoints=bool(lang.get("codepoints", False)),
                   state=tuple(Part.parse(p, f"{where} state") for p in state.get("parts", [])),

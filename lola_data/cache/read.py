@@ -79,7 +79,11 @@ class SampleCache:
         unique, where = np.unique(rows, return_inverse=True)
         for u, row in enumerate(unique):
             start, end = int(offsets[row]), int(offsets[row + 1])
-            img = cv2.imdecode(np.frombuffer(os.pread(fd, end - start, start), np.uint8), cv2.IMREAD_COLOR_RGB)
+            data = os.pread(fd, end - start, start)
+            if len(data) != end - start:
+                raise StoreError(f"{layout.jpeg_paths(self.dir, camera, size)[0]}: truncated at frame row {row}; "
+                                 f"rebuild with `lola-data cache build --force`")
+            img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR_RGB)
             if img is None or img.shape[:2] != (size, size):
                 raise StoreError(f"{layout.jpeg_paths(self.dir, camera, size)[0]}: frame row {row} is corrupt")
             for k in np.nonzero(where == u)[0]:

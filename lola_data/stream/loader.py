@@ -82,6 +82,12 @@ class LolaStream(IterableDataset):
             step += workers
 
 
+_RESUME_HINTS = {"seed": "the seed differs (--seed or the spec's seed:)",
+                 "spec": "the mixture spec's content differs (another --spec, or the file was edited)",
+                 "global_batch_size": "the global batch differs (--batch-size)",
+                 "datasets": "the store holds other datasets of the spec (--store, --allow-missing)"}
+
+
 def _dist_defaults(rank: int | None, world_size: int | None) -> tuple[int, int]:
     if torch.distributed.is_available() and torch.distributed.is_initialized():
         return (torch.distributed.get_rank() if rank is None else rank,
@@ -116,7 +122,9 @@ class LolaDataLoader:
         mine = self.plan.identity()
         for key, value in mine.items():
             if state.get(key) != value:
-                raise LolaDataError(f"data-loader state was saved for {key}={state.get(key)!r}, this stream has {value!r}")
+                raise LolaDataError(f"the saved data-loader state is for another stream: {_RESUME_HINTS[key]} "
+                                    f"(saved {state.get(key)!r}, now {value!r}); resume with the same data flags, "
+                                    f"or start over (train --fresh)")
         self.step = int(state["step"])
 
 

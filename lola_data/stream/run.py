@@ -40,8 +40,11 @@ def _rows_of(batch: dict) -> Rows:
                 batch["frame_index"].numpy())
 
 
-def _max_running_deviation(plan: StreamPlan, start: int, steps: int) -> float:
-    """Largest |running count - target| of any dataset at any global batch boundary up to the last step."""
+def _max_running_deviation(plan: StreamPlan, start: int, steps: int) -> float | None:
+    """Largest |running count - target| of any dataset at any global batch boundary of `steps` whole
+    batches; None when the run holds no whole batch."""
+    if steps == 0:
+        return None
     q = plan.schedule.quota
     worst = 0.0
     for s in range(start + 1, start + steps + 1):
@@ -55,6 +58,10 @@ def run_mix(spec: str | Path, store: str | Path, opt: MixOptions) -> dict:
         print(f"lola-data: warning: {plan.mixture.warning}", file=sys.stderr)
     per_step = plan.per_rank(opt.world_size)
     steps = -(-opt.samples // per_step)
+    if opt.samples % per_step:
+        print(f"lola-data: note: {opt.samples} samples are not a whole number of this rank's batches of {per_step} "
+              f"(global batch {plan.global_batch}); the last batch is cut, and the counts match the targets exactly "
+              f"only at batch boundaries", file=sys.stderr)
     present = plan.mixture.present
     spec_index = {plan.spec.datasets.index(m.entry): k for k, m in enumerate(present)}
     counts = np.zeros(len(present), np.int64)
@@ -63,25 +70,27 @@ def run_mix(spec: str | Path, store: str | Path, opt: MixOptions) -> dict:
     if not opt.index_only:
         plan.assembler  # opens every cache: a missing or stale one fails here, before the progress bar
     t0 = time.perf_counter()
-    bar = tqdm(total=opt.samples, desc="mix", unit="sample", disable=not opt.progress)
-    if opt.index_only:
-        batches = (plan.schedule.rows(s, opt.rank, opt.world_size) for s in range(opt.start_step, opt.start_step + steps))
-    else:
-        loader = LolaDataLoader(plan, opt.rank, opt.world_size, opt.workers, opt.start_step, steps)
-        batches = (_rows_of(b) for b in loader)
-    done = 0
-    for rows in batches:
-        take = min(len(rows), opt.samples - done)
-        labels = rows.dataset[:take] if opt.index_only else np.array([spec_index[int(d)] for d in rows.dataset[:take]])
-        rows = Rows(rows.global_index[:take], labels, rows.episode[:take], rows.frame[:take])
-        counts += np.bincount(labels, minlength=len(present))
-        for k in np.unique(labels):
-            first_seen.setdefault(int(k), int(rows.global_index[np.argmax(labels == k)]))
-        if opt.dump_index:
-            dump.append(rows)
-        done += take
-        bar.update(take)
-    bar.close()
+    # closed on an error too, so the one-line error starts on a line of its own
+    with tqdm(total=opt.samples, desc="mix", unit="sample", disable=not opt.progress) as bar:
+        if opt.index_only:
+            batches = (plan.schedule.rows(s, opt.rank, opt.world_size)
+                       for s in range(opt.start_step, opt.start_step + steps))
+        else:
+            loader = LolaDataLoader(plan, opt.rank, opt.world_size, opt.workers, opt.start_step, steps)
+            batches = (_rows_of(b) for b in loader)
+        done = 0
+        for rows in batches:
+            take = min(len(rows), opt.samples - done)
+            labels = (rows.dataset[:take] if opt.index_only
+                      else np.array([spec_index[int(d)] for d in rows.dataset[:take]]))
+            rows = Rows(rows.global_index[:take], labels, rows.episode[:take], rows.frame[:take])
+            counts += np.bincount(labels, minlength=len(present))
+            for k in np.unique(labels):
+                first_seen.setdefault(int(k), int(rows.global_index[np.argmax(labels == k)]))
+            if opt.dump_index:
+                dump.append(rows)
+            done += take
+            bar.update(take)
     seconds = time.perf_counter() - t0
     report = _report(plan, opt, counts, done, seconds, steps)
     print(render_table(report))
@@ -113,7 +122,8 @@ def _report(plan: StreamPlan, opt: MixOptions, counts: np.ndarray, samples: int,
             "samples_per_second": round(samples / seconds, 1) if seconds else None,
             "weighting": plan.spec.weighting, "paper_weight_total": plan.spec.total_weight,
             "missing": plan.mixture.missing, "renormalized": bool(plan.mixture.missing),
-            "max_running_deviation": _max_running_deviation(plan, opt.start_step, steps), "datasets": datasets}
+            "max_running_deviation": _max_running_deviation(plan, opt.start_step, samples // plan.per_rank(opt.world_size)),
+            "datasets": datasets}
 
 
 def render_table(report: dict) -> str:
@@ -123,9 +133,11 @@ def render_table(report: dict) -> str:
         lines.append(f"{shown:<34} {d['paper_weight']:>7g} {d['target_fraction']:>8.3%} {d['count']:>8d} "
                      f"{d['fraction']:>8.3%}")
     speed = f", {report['samples_per_second']} samples/s" if report["samples_per_second"] else ""
+    dev = report["max_running_deviation"]
+    shown = "n/a (less than one batch)" if dev is None else f"{dev:.2f} samples"
     lines.append(f"{report['samples']} samples ({'assembled' if report['assembled'] else 'index only'}{speed}), "
                  f"batch {report['batch_size']}, seed {report['seed']}, rank {report['rank']}/{report['world_size']}, "
-                 f"max running deviation {report['max_running_deviation']:.2f} samples")
+                 f"max running deviation {shown}")
     return "\n".join(lines)
 
 
