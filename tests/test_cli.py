@@ -37,8 +37,9 @@ def test_validate_failure_is_one_line_and_nonzero(tmp_path, schema):
 
 def test_missing_inputs_are_one_line_errors():
     missing = _cli("inspect", "/nonexistent/store")
-    assert missing.returncode == 1 and "/nonexistent/store: no such store folder" in missing.stderr
+    assert missing.returncode == 2 and missing.stderr == (
+        "lola-data inspect: error: argument store: /nonexistent/store: no such folder (see lola-data inspect --help)\n")
     no_store = _cli("mix", "--spec", "mixtures/pretrain.yaml", "--store", "x")
-    assert no_store.returncode == 1 and no_store.stderr == "lola-data: error: x: no such store folder\n"
+    assert no_store.returncode == 2 and "argument --store: x: no such folder" in no_store.stderr
     conv = _cli("convert", "franka", "/nonexistent/log.mcap", "--out", "store")
     assert conv.returncode == 1 and "no .mcap file or rosbag2 folder" in conv.stderr
