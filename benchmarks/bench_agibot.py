@@ -78,7 +78,7 @@ def main() -> None:
         half = a.episodes // 2
         write_release(src, {327: [EpisodeSpec(e, a.frames) for e in range(half)],
                             390: [EpisodeSpec(e, a.frames) for e in range(half, a.episodes)]}, size=(480, 640))
-    rows = {"in-process": convert(src, out / "s1"), "Ray, 2 workers": convert(src, out / "s2", "--ray", "--workers", "2"),
+    rows = {"in-process": convert(src, out / "s1"), "Ray, 2 workers": convert(src, out / "s2", "--ray", "--ray-cpus", "2"),
             "stages (one process)": stages(src, out / "s3")}
     for k, v in rows.items():
         print(f"{k}: {v}")

@@ -69,9 +69,9 @@ def main() -> None:
     out = Path(ap.parse_args().out)
     out.mkdir(parents=True, exist_ok=True)
     rows = {"in-process, 25 episodes": run(BRIDGE, out / "s1"),
-            "Ray, 2 workers, 25 episodes": run(BRIDGE, out / "s1ray", "--ray", "--workers", "2"),
+            "Ray, 2 workers, 25 episodes": run(BRIDGE, out / "s1ray", "--ray", "--ray-cpus", "2"),
             "in-process, 250 episodes (10x)": run(tenfold(out), out / "s10"),
-            "Ray, 2 workers, 250 episodes (10x)": run(tenfold(out), out / "s10ray", "--ray", "--workers", "2")}
+            "Ray, 2 workers, 250 episodes (10x)": run(tenfold(out), out / "s10ray", "--ray", "--ray-cpus", "2")}
     for k, v in rows.items():
         print(f"{k}: {v}")
     (out / "oxe.json").write_text(json.dumps(rows, indent=2))
