@@ -1,4 +1,4 @@
-"""The `lola-data` command line (see DESIGN.md). Every error is one line on stderr."""
+"""The `lola-data` command line (docs/contract.md). Every error is one line on stderr."""
 
 from __future__ import annotations
 
@@ -191,8 +191,8 @@ def _train(args: argparse.Namespace) -> None:
           f"seed {cfg.seed}, {cfg.num_workers} DataLoader workers -> {args.out}")
     result = train(cfg, args.store, args.spec, args.out, resume=not args.fresh, overfit=args.overfit,
                    allow_missing=args.allow_missing)
-    if result.losses:
-        print(f"trained {result.steps} steps: loss {result.losses[0]:.4f} -> {result.losses[-1]:.4f}, "
+    if result.dataset_counts:  # batches this run trained on (a finished run resumed trains none)
+        print(f"trained to step {result.steps}: loss {result.losses[0]:.4f} -> {result.losses[-1]:.4f}, "
               f"{result.samples_per_second:.1f} samples/s; checkpoint: {result.out / 'checkpoint.pt'}; "
               f"curve: {result.out / 'loss.png'}")
     else:

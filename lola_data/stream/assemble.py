@@ -1,4 +1,4 @@
-"""Sample assembly: rows of the schedule -> one batch of LoLA samples (DESIGN.md's contract).
+"""Sample assembly: rows of the schedule -> one batch of LoLA samples (docs/contract.md).
 
 Batches are allocated once per device batch as torch tensors (in shared memory inside a
 DataLoader worker, so handing them to the main process copies nothing) and filled in place
