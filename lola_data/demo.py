@@ -18,7 +18,6 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-import cv2
 import numpy as np
 from tqdm import tqdm
 
@@ -61,12 +60,32 @@ DATASETS = [("demo_synthetic", ("primary", "secondary", "wrist"), 10, 12),
 
 
 def _camera_sheet(root: Path, path: Path, length: int) -> Path:
-    """One row per camera: frames of episode 0 decoded from the store's mp4 files."""
+    """One row per camera, one column per picked frame of episode 0, decoded from the store's mp4
+    files; labelled by dataset, camera and frame."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
     reader = DatasetReader(root)
     picks = np.linspace(0, length - 1, 5).astype(int)
-    rows = [np.concatenate(list(reader.video_frames(0, key, picks)), axis=1) for key in reader.features.video_keys]
-    cv2.imwrite(str(path), cv2.cvtColor(np.concatenate(rows, axis=0), cv2.COLOR_RGB2BGR))
+    keys = reader.features.video_keys
+    fig, axes = plt.subplots(len(keys), len(picks), figsize=(1.6 * len(picks), 1.7 * len(keys)), squeeze=False)
+    for r, key in enumerate(keys):
+        for c, img in enumerate(reader.video_frames(0, key, picks)):
+            ax = axes[r][c]
+            ax.imshow(img)
+            ax.set_xticks([])
+            ax.set_yticks([])
+            if r == 0:
+                ax.set_title(f"frame {picks[c]} ({picks[c] / reader.fps:.1f} s)", fontsize=8)
+            if c == 0:
+                ax.set_ylabel(key.removeprefix("observation.images."), fontsize=8)
     reader.close()
+    fig.suptitle(f"{root.name}, episode 0: every camera as stored (mp4), decoded back", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
     return path
 
 

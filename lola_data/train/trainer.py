@@ -230,8 +230,12 @@ def plot_losses(losses: list[float], path: Path, cfg: TrainConfig) -> None:
     fig, ax = plt.subplots(figsize=(6, 3.2))
     ax.plot(range(1, len(losses) + 1), losses)
     ax.set_yscale("log")
+    from matplotlib.ticker import LogFormatter
+
+    for axis_formatter in (ax.yaxis.set_major_formatter, ax.yaxis.set_minor_formatter):
+        axis_formatter(LogFormatter(labelOnlyBase=False))  # plain numbers ("6"), not "6x10^0"
     ax.set_xlabel("step")
-    ax.set_ylabel("flow-matching loss")
+    ax.set_ylabel("flow-matching loss (log scale)")
     ax.set_title(f"LoLA {cfg.model.vlm.kind}: {len(losses)} steps, global batch {cfg.global_batch}", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=90)
