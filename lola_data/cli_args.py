@@ -78,22 +78,22 @@ def positive_float(text: str) -> float:
     return v
 
 
-def existing_dir(text: str) -> Path:
+def _existing(text: str, folder: bool) -> Path:
     p = Path(text)
+    kind, other = ("folder", "file") if folder else ("file", "folder")
     if not p.exists():
-        raise argparse.ArgumentTypeError(f"{text}: no such folder")
-    if not p.is_dir():
-        raise argparse.ArgumentTypeError(f"{text}: is a file, not a folder")
+        raise argparse.ArgumentTypeError(f"{text}: no such {kind}")
+    if p.is_dir() != folder:
+        raise argparse.ArgumentTypeError(f"{text}: is a {other}, not a {kind}")
     return p
+
+
+def existing_dir(text: str) -> Path:
+    return _existing(text, folder=True)
 
 
 def existing_file(text: str) -> Path:
-    p = Path(text)
-    if not p.exists():
-        raise argparse.ArgumentTypeError(f"{text}: no such file")
-    if p.is_dir():
-        raise argparse.ArgumentTypeError(f"{text}: is a folder, not a file")
-    return p
+    return _existing(text, folder=False)
 
 
 def output_dir(text: str) -> Path:

@@ -60,6 +60,16 @@ def test_the_recipe_runs_on_the_bridge_sample_to_a_trained_checkpoint(tmp_path, 
     train = next(line for line in _recipe() if line.startswith("lola-data train"))
     assert main([os.path.expandvars(a) for a in shlex.split(train)][1:]) == 0
     assert "is already at step 10" in capsys.readouterr().out
+    # resuming with other data flags names what differs and the way out
+    other = tmp_path / "other.yaml"
+    other.write_text(Path(env["SPEC"]).read_text().replace("\nseed: 0", "\nseed: 1", 1))
+    argv = [os.path.expandvars(a) for a in shlex.split(train)][1:]
+    for flag, value, problem in (("--spec", str(other), "the mixture spec's content differs"),
+                                 ("--batch-size", "4", "the global batch differs (--batch-size)")):
+        changed = argv[:argv.index(flag) + 1] + [value] + argv[argv.index(flag) + 2:]
+        assert main(changed) == 1
+        err = capsys.readouterr().err.strip().splitlines()[-1]
+        assert problem in err and "train --fresh" in err, err
 
 
 @pytest.mark.parametrize("path", sorted(set(re.findall(r"\]\(([^)#]+)", README))))
