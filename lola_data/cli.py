@@ -50,7 +50,7 @@ def _convert_oxe(args: argparse.Namespace) -> None:
 def _converter(conv, name: str, help: str, src_help: str, jobs: str | None, src_type=existing_dir):
     """A `convert <name>` parser with the arguments every converter shares."""
     c = conv.add_parser(name, help=help, description=help)
-    c.add_argument("src", type=src_type, help=src_help)
+    c.add_argument("src", metavar="SRC", type=src_type, help=src_help)
     _required(c).add_argument("--out", required=True, type=output_dir, metavar="STORE",
                               help="the store to write into (created if absent; datasets already there are resumed)")
     if jobs:
@@ -71,7 +71,7 @@ def _required(parser: argparse.ArgumentParser):
 
 def _add_convert_oxe(conv) -> None:
     c = _converter(conv, "oxe", "Open X-Embodiment RLDS (TFDS folders) -> store, no TensorFlow",
-                   "a TFDS data_dir (<name>/<version>/...) or one dataset's version folder", "shard")
+                   "a TFDS data_dir (<name>/<version>/...), one dataset's <name> folder or its <version> folder", "shard")
     c.add_argument("--datasets", type=comma_list, metavar="A,B",
                    help="comma-separated names or aliases (default: every registry dataset in SRC)")
     c.add_argument("--split", default="train", help="TFDS split to convert")
@@ -300,7 +300,7 @@ def _add_cache(sub) -> None:
     s = _group(sub, "cache", "the sampling cache in each dataset's lola/ sidecar").add_parser(
         "build", help="build (or refresh when stale) the sampling cache",
         description="Build (or refresh when stale) each dataset's sampling cache in <dataset>/lola/cache.")
-    s.add_argument("store", type=existing_dir, help="the store (a folder of datasets)")
+    s.add_argument("store", metavar="STORE", type=existing_dir, help="the store (a folder of datasets)")
     s.add_argument("--datasets", type=comma_list, metavar="A,B", help="comma-separated dataset names (default: all)")
     s.add_argument("--resize", default="stretch", choices=["stretch", "pad", "crop"],
                    help="how frames of another aspect ratio become square")
@@ -371,11 +371,11 @@ def build_parser() -> argparse.ArgumentParser:
     _add_teleop(sub)
 
     s = sub.add_parser("inspect", help="a table of the datasets in a store")
-    s.add_argument("store", type=existing_dir, help="the store (a folder of datasets)")
+    s.add_argument("store", metavar="STORE", type=existing_dir, help="the store (a folder of datasets)")
     s.set_defaults(func=_inspect)
 
     s = sub.add_parser("validate", help="check every invariant of every dataset in a store")
-    s.add_argument("store", type=existing_dir, help="the store (a folder of datasets)")
+    s.add_argument("store", metavar="STORE", type=existing_dir, help="the store (a folder of datasets)")
     s.set_defaults(func=_validate)
 
     s = sub.add_parser("demo", help="run the whole pipeline on generated data")

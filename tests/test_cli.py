@@ -38,7 +38,7 @@ def test_validate_failure_is_one_line_and_nonzero(tmp_path, schema):
 def test_missing_inputs_are_one_line_errors():
     missing = _cli("inspect", "/nonexistent/store")
     assert missing.returncode == 2 and missing.stderr == (
-        "lola-data inspect: error: argument store: /nonexistent/store: no such folder (see lola-data inspect --help)\n")
+        "lola-data inspect: error: argument STORE: /nonexistent/store: no such folder (see lola-data inspect --help)\n")
     no_store = _cli("mix", "--spec", "mixtures/pretrain.yaml", "--store", "x")
     assert no_store.returncode == 2 and "argument --store: x: no such folder" in no_store.stderr
     conv = _cli("convert", "franka", "/nonexistent/log.mcap", "--out", "store")

@@ -92,7 +92,7 @@ CASES = [
     ("convert oxe {rlds} --out {out}/s --registry nope.yaml", 2, "argument --registry: nope.yaml: no such file"),
     ("convert oxe {empty} --out {out}/s", 1, "neither a TFDS data_dir"),
     ("convert franka {tiny_mcap} --out {out}/s", 1, "not a readable MCAP file"),
-    ("convert agibot /nonexistent --out {out}/s", 2, "argument src: /nonexistent: no such folder"),
+    ("convert agibot /nonexistent --out {out}/s", 2, "argument SRC: /nonexistent: no such folder"),
     ("convert agibot {empty} --out {out}/s --cameras heda", 1, "--cameras: no AgiBot camera 'heda' (did you mean 'head'?)"),
     ("convert agibot {empty} --out {out}/s --tasks 327,x", 2, "argument --tasks: must be comma-separated integers"),
     ("convert oxe {rlds} --out {out}/s --datasets bridge,", 2, "argument --datasets: must be comma-separated names"),
