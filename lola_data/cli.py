@@ -8,9 +8,9 @@ import traceback
 from pathlib import Path
 
 from lola_data import __version__
-from lola_data.cli_args import (DefaultsHelpFormatter, OneLineParser, comma_ints, comma_list, deprecated_alias,
-                                existing_dir, existing_file, int_in, nonneg_int, output_dir,
-                                output_file, positive_float, positive_int, store_datasets)
+from lola_data.cli_args import (DefaultsHelpFormatter, OneLineParser, check_names, comma_ints, comma_list,
+                                deprecated_alias, did_you_mean, existing_dir, existing_file, int_in, nonneg_int,
+                                output_dir, output_file, positive_float, positive_int, store_datasets)
 from lola_data.errors import LolaDataError
 
 UNEXPECTED_EXIT = 70  # EX_SOFTWARE: an exception no check anticipated is a defect of lola-data
@@ -71,7 +71,8 @@ def _required(parser: argparse.ArgumentParser):
 
 def _add_convert_oxe(conv) -> None:
     c = _converter(conv, "oxe", "Open X-Embodiment RLDS (TFDS folders) -> store, no TensorFlow",
-                   "a TFDS data_dir (<name>/<version>/...), one dataset's <name> folder or its <version> folder", "shard")
+                   "a TFDS data_dir (<name>/<version>/...), one dataset's <name> folder or its <version> folder",
+                   "shard")
     c.add_argument("--datasets", type=comma_list, metavar="A,B",
                    help="comma-separated names or aliases (default: every registry dataset in SRC)")
     c.add_argument("--split", default="train", help="TFDS split to convert")
@@ -86,8 +87,6 @@ def _add_convert_oxe(conv) -> None:
 def _convert_agibot(args: argparse.Namespace) -> None:
     from converters.agibot.convert import AgibotOptions, run_agibot
     from converters.agibot.layout import CAMERAS, DEFAULT_CAMERAS
-
-    from lola_data.cli_args import check_names
 
     cameras = tuple(args.cameras) if args.cameras else DEFAULT_CAMERAS
     check_names("AgiBot camera", cameras, CAMERAS, "--cameras")
@@ -163,7 +162,6 @@ def _add_teleop(sub) -> None:
 def _train(args: argparse.Namespace) -> None:
     from dataclasses import replace
 
-    from lola_data.cli_args import did_you_mean
     from lola_data.train.config import CONFIGS, load_config
 
     known = [p.stem for p in CONFIGS.glob("*.yaml")]
@@ -173,9 +171,9 @@ def _train(args: argparse.Namespace) -> None:
     cfg = load_config(args.config)
     model = replace(cfg.model, salr=cfg.model.salr and not args.no_salr, history=cfg.model.history and not args.no_history,
                     freeze_vlm=cfg.model.freeze_vlm or args.freeze_vlm)
-    cfg = replace(cfg, model=model, steps=_given(args.steps, cfg.steps), global_batch=_given(args.batch_size, cfg.global_batch),
-                  seed=_given(args.seed, cfg.seed), num_workers=_given(args.workers, cfg.num_workers),
-                  strategy=_given(args.strategy, cfg.strategy))
+    cfg = replace(cfg, model=model, steps=_given(args.steps, cfg.steps),
+                  global_batch=_given(args.batch_size, cfg.global_batch), seed=_given(args.seed, cfg.seed),
+                  num_workers=_given(args.workers, cfg.num_workers), strategy=_given(args.strategy, cfg.strategy))
     if args.params:
         from lola_data.train.report import parameter_report, render_report
 
@@ -277,7 +275,6 @@ def _add_mix(sub) -> None:
 
 def _cache_build(args: argparse.Namespace) -> None:
     from lola_data.cache import CacheOptions, build_store_cache
-    from lola_data.cli_args import check_names
     from lola_data.store.reader import Store
 
     names = store_datasets(args.store)

@@ -122,7 +122,8 @@ def _report(plan: StreamPlan, opt: MixOptions, counts: np.ndarray, samples: int,
             "samples_per_second": round(samples / seconds, 1) if seconds else None,
             "weighting": plan.spec.weighting, "paper_weight_total": plan.spec.total_weight,
             "missing": plan.mixture.missing, "renormalized": bool(plan.mixture.missing),
-            "max_running_deviation": _max_running_deviation(plan, opt.start_step, samples // plan.per_rank(opt.world_size)),
+            "max_running_deviation": _max_running_deviation(plan, opt.start_step,
+                                                            samples // plan.per_rank(opt.world_size)),
             "datasets": datasets}
 
 
