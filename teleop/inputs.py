@@ -3,7 +3,8 @@ gamepad through pygame (the optional `gamepad` extra). Each source yields raw (a
 in its profile's layout, exactly what a ROS 2 joy driver would publish.
 
 Script format (YAML): a list of segments held for `seconds`; sticks/triggers by logical name,
-buttons as a list (pressed for the whole segment):
+buttons as a list (pressed for the whole segment). The list alone, or under `steps:` beside a
+`profile:`:
 
     profile: sdl
     steps:
