@@ -197,3 +197,18 @@ def test_a_tfds_name_folder_is_accepted_as_source(tmp_path, capsys):
     rc = main(["convert", "oxe", str(BRIDGE), "--out", str(tmp_path / "s"), "--max-episodes", "2", "--no-cache"])
     assert rc == 0, capsys.readouterr().err
     assert (tmp_path / "s" / "bridge_dataset" / "meta" / "info.json").exists()
+
+
+def test_fewer_samples_than_a_batch_say_so(paths, capsys):
+    assert main(_argv(f"{MIX} --samples 5", paths)) == 0
+    out, err = capsys.readouterr()
+    assert "5 samples are not a whole number of this rank's batches of 12" in err
+    assert "max running deviation n/a (less than one batch)" in out
+
+
+def test_a_deprecated_spelling_still_works_and_says_which_to_use(paths, capsys):
+    from lola_data.cli import build_parser
+
+    args = build_parser().parse_args(_argv("train --global-batch 8 --params", paths))
+    assert args.batch_size == 8
+    assert "warning: --global-batch is deprecated; use --batch-size" in capsys.readouterr().err
