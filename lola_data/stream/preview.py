@@ -83,7 +83,7 @@ def _bars(ax, report: dict) -> None:
     y = np.arange(len(names))
     ax.barh(y - 0.2, target, 0.4, label="target %", color="#8da0cb")
     ax.barh(y + 0.2, realized, 0.4, label="realized %", color="#fc8d62")
-    for k in range(len(names)):
+    for k in (k for k, d in enumerate(report["datasets"]) if d["present"]):
         ax.text(target[k], y[k] - 0.2, f" {target[k]:.2f}", va="center", fontsize=6)
         ax.text(realized[k], y[k] + 0.2, f" {realized[k]:.2f}", va="center", fontsize=6)
     ax.set_yticks(y, names, fontsize=7)
@@ -112,11 +112,13 @@ def write_preview(path: Path, plan: StreamPlan, first_seen: dict[int, int], repo
         ax = fig.add_subplot(grid[r])
         ax.imshow(_row_image(batch, list(sample.views)))
         ax.set_axis_off()
-        ax.set_title(f"{present[k].entry.name}  ep {e} frame {f}  \"{batch['instruction'][0]}\"   "
-                     f"| history: {sample.history_view}, oldest first, seconds from the anchor frame; "
-                     f"pad = before the episode start", loc="left", fontsize=9)
+        ax.set_title(f"{present[k].entry.name}  ep {e} frame {f}  \"{batch['instruction'][0]}\"", loc="left",
+                     fontsize=9)
     _bars(fig.add_subplot(grid[-1]), report)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 1, 1 - 0.35 / fig.get_figheight()))
+    fig.suptitle(f"per dataset: the current view slots, then the history of {sample.history_view} oldest first, "
+                 f"labelled in seconds from the anchor frame; hatched \"pad\" = before the episode start "
+                 f"(first frame repeated, masked)", x=0.01, ha="left", fontsize=9)
     tmp = Path(path).with_suffix(".tmp.png")
     fig.savefig(tmp, dpi=80)
     plt.close(fig)
