@@ -92,7 +92,7 @@ def main() -> None:
     copied, encoded = convert_in_process(src, out / "s1", True), convert_in_process(src, out / "s0", False)
     rows = {"in-process, source AV1 copied": copied, "in-process, re-encoded": encoded,
             "copy speed-up": round(encoded["seconds"] / copied["seconds"], 2),
-            "Ray, 2 workers (copied)": convert(src, out / "s2", "--ray", "--workers", "2"),
+            "Ray, 2 workers (copied)": convert(src, out / "s2", "--ray", "--ray-cpus", "2"),
             "stages (one process, re-encoded)": stages(src, out / "s3")}
     for k, v in rows.items():
         print(f"{k}: {v}")

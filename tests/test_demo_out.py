@@ -15,7 +15,7 @@ def test_demo_refuses_a_folder_that_is_not_an_earlier_demo_and_a_file(tmp_path, 
     assert (keep / "chapter1.tex").read_text() == "precious"
     afile = tmp_path / "afile.txt"
     afile.write_text("x")
-    assert main(["demo", "--out", str(afile)]) == 1
+    assert main(["demo", "--out", str(afile)]) == 2  # a usage error, caught by the argument check
     assert "is a file, not a folder" in capsys.readouterr().err
 
 

@@ -105,6 +105,8 @@ def _recipe(name: str, d: dict) -> Recipe:
         raise RegistryError(f"{where}: action_encoding must be one of {', '.join(ACTION_ENCODINGS)}, got {encoding!r}")
     state = d.get("state") or {"parts": [], "names": []}
     lang = d.get("language") or {}
+    if not isinstance(d.get("fps"), (int, float)) or isinstance(d["fps"], bool) or not d["fps"] > 0:
+        raise RegistryError(f"{where}: fps must be a number > 0, got {d.get('fps')!r}")
     return Recipe(name=name, fps=float(d["fps"]), cameras=cams, language_key=lang.get("key", "language_instruction"),
                   language_codepoints=bool(lang.get("codepoints", False)),
                   state=tuple(Part.parse(p, f"{where} state") for p in state.get("parts", [])),

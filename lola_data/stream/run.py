@@ -42,11 +42,11 @@ def _rows_of(batch: dict) -> Rows:
                 batch["frame_index"].numpy())
 
 
-def _max_running_deviation(per_batch: list[np.ndarray], targets: np.ndarray) -> float:
-    """Largest |delivered running count - target| of any dataset after any batch, from the samples
-    that came out (not from the quota that chose them)."""
+def _max_running_deviation(per_batch: list[np.ndarray], targets: np.ndarray) -> float | None:
+    """Largest |delivered running count - target| of any dataset after any whole batch, from the
+    samples that came out (not from the quota that chose them); None when there is no whole batch."""
     if not per_batch:
-        return 0.0
+        return None
     running = np.cumsum(np.stack(per_batch), axis=0)
     delivered = running.sum(1, keepdims=True)
     return float(np.abs(running - delivered * targets[None, :]).max())
@@ -58,6 +58,10 @@ def run_mix(spec: str | Path, store: str | Path, opt: MixOptions) -> dict:
         print(f"lola-data: warning: {plan.mixture.warning}", file=sys.stderr)
     per_step = plan.per_rank(opt.world_size)
     steps = -(-opt.samples // per_step)
+    if opt.samples % per_step:
+        print(f"lola-data: note: {opt.samples} samples are not a whole number of this rank's batches of {per_step} "
+              f"(global batch {plan.global_batch}); the last batch is cut, and the counts match the targets exactly "
+              f"only at batch boundaries", file=sys.stderr)
     present = plan.mixture.present
     spec_index = {plan.spec.datasets.index(m.entry): k for k, m in enumerate(present)}
     counts = np.zeros(len(present), np.int64)
@@ -67,29 +71,31 @@ def run_mix(spec: str | Path, store: str | Path, opt: MixOptions) -> dict:
     if not opt.index_only:  # opens every cache: a missing or stale one fails here, before the progress bar
         audit = FillAudit(plan.assembler.sources, plan.spec.sample.views)
     t0 = time.perf_counter()
-    bar = tqdm(total=opt.samples, desc="mix", unit="sample", disable=not opt.progress)
-    if opt.index_only:
-        batches = ((plan.schedule.rows(s, opt.rank, opt.world_size), None)
-                   for s in range(opt.start_step, opt.start_step + steps))
-    else:
-        loader = LolaDataLoader(plan, opt.rank, opt.world_size, opt.workers, opt.start_step, steps)
-        batches = ((_rows_of(b), b) for b in loader)
-    done, per_batch = 0, []
-    for rows, batch in batches:
-        take = min(len(rows), opt.samples - done)
-        labels = rows.dataset[:take] if opt.index_only else np.array([spec_index[int(d)] for d in rows.dataset[:take]])
-        rows = Rows(rows.global_index[:take], labels, rows.episode[:take], rows.frame[:take])
-        if batch is not None:
-            audit.add(batch, take)
-        per_batch.append(np.bincount(labels, minlength=len(present)))
-        counts += per_batch[-1]
-        for k in np.unique(labels):
-            first_seen.setdefault(int(k), int(rows.global_index[np.argmax(labels == k)]))
-        if opt.dump_index:
-            dump.append(rows)
-        done += take
-        bar.update(take)
-    bar.close()
+    # closed on an error too, so the one-line error starts on a line of its own
+    with tqdm(total=opt.samples, desc="mix", unit="sample", disable=not opt.progress) as bar:
+        if opt.index_only:
+            batches = ((plan.schedule.rows(s, opt.rank, opt.world_size), None)
+                       for s in range(opt.start_step, opt.start_step + steps))
+        else:
+            loader = LolaDataLoader(plan, opt.rank, opt.world_size, opt.workers, opt.start_step, steps)
+            batches = ((_rows_of(b), b) for b in loader)
+        done, per_batch = 0, []
+        for rows, batch in batches:
+            take = min(len(rows), opt.samples - done)
+            labels = (rows.dataset[:take] if opt.index_only
+                      else np.array([spec_index[int(d)] for d in rows.dataset[:take]]))
+            rows = Rows(rows.global_index[:take], labels, rows.episode[:take], rows.frame[:take])
+            if batch is not None:
+                audit.add(batch, take)
+            if take == per_step:  # the running deviation is taken at whole-batch boundaries
+                per_batch.append(np.bincount(labels, minlength=len(present)))
+            counts += np.bincount(labels, minlength=len(present))
+            for k in np.unique(labels):
+                first_seen.setdefault(int(k), int(rows.global_index[np.argmax(labels == k)]))
+            if opt.dump_index:
+                dump.append(rows)
+            done += take
+            bar.update(take)
     seconds = time.perf_counter() - t0
     targets = np.array([float(m.target) for m in present])
     report = _report(plan, opt, counts, done, seconds, steps, _max_running_deviation(per_batch, targets))
@@ -138,9 +144,11 @@ def render_table(report: dict) -> str:
         lines.append(f"{shown:<34} {d['paper_weight']:>7g} {d['target_fraction']:>8.3%} {d['count']:>8d} "
                      f"{d['fraction']:>8.3%}")
     speed = f", {report['samples_per_second']} samples/s" if report["samples_per_second"] else ""
+    dev = report["max_running_deviation"]
+    shown = "n/a (less than one batch)" if dev is None else f"{dev:.2f} samples"
     lines.append(f"{report['samples']} samples ({'assembled' if report['assembled'] else 'index only'}{speed}), "
                  f"batch {report['batch_size']}, seed {report['seed']}, rank {report['rank']}/{report['world_size']}, "
-                 f"max running deviation {report['max_running_deviation']:.2f} samples")
+                 f"max running deviation {shown}")
     return "\n".join(lines)
 
 

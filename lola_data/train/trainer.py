@@ -16,6 +16,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import sys
 import time
 from collections import Counter
 from contextlib import nullcontext
@@ -139,14 +140,16 @@ def load_checkpoint(path: Path, model: nn.Module, opt) -> dict:
 
 
 def train(cfg: TrainConfig, store: str | Path, spec: str | Path, out: str | Path, *, resume: bool = True,
-          overfit: bool = False, log=print) -> RunResult:
+          overfit: bool = False, allow_missing: bool = False, log=print) -> RunResult:
     rank, world, device = _setup_distributed()
     out = Path(out)
     if rank == 0:
         out.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(cfg.seed)  # identical initial weights on every rank
     loader = make_dataloader(store, spec, cfg.global_batch, rank=rank, world_size=world,
-                             num_workers=cfg.num_workers, seed=cfg.seed)
+                             num_workers=cfg.num_workers, seed=cfg.seed, allow_missing=allow_missing)
+    if rank == 0 and loader.plan.mixture.warning:
+        print(f"lola-data: warning: {loader.plan.mixture.warning}", file=sys.stderr)
     sample = loader.plan.spec.sample
     if (sample.action_horizon, sample.action_width, sample.state_width) != \
             (cfg.model.action.horizon, cfg.model.action.dim, cfg.model.state_dim):
@@ -227,8 +230,12 @@ def plot_losses(losses: list[float], path: Path, cfg: TrainConfig) -> None:
     fig, ax = plt.subplots(figsize=(6, 3.2))
     ax.plot(range(1, len(losses) + 1), losses)
     ax.set_yscale("log")
+    from matplotlib.ticker import LogFormatter
+
+    for axis_formatter in (ax.yaxis.set_major_formatter, ax.yaxis.set_minor_formatter):
+        axis_formatter(LogFormatter(labelOnlyBase=False))  # plain numbers ("6"), not "6x10^0"
     ax.set_xlabel("step")
-    ax.set_ylabel("flow-matching loss")
+    ax.set_ylabel("flow-matching loss (log scale)")
     ax.set_title(f"LoLA {cfg.model.vlm.kind}: {len(losses)} steps, global batch {cfg.global_batch}", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=90)
