@@ -87,14 +87,19 @@ def _convert_franka(args: argparse.Namespace) -> None:
     from converters.franka.convert import FrankaOptions, run_franka
 
     run_franka(args.src, args.out, FrankaOptions(topics=_path(args.topics), fps=args.fps, instruction=args.instruction,
+                                                 cameras=args.cameras or "map", skip_bad=args.skip_bad,
                                                  cache=not args.no_cache))
 
 
 def _add_convert_franka(conv) -> None:
     c = conv.add_parser("franka", help="Franka teleop logs (.mcap files, folders of them, rosbag2 folders) -> store")
-    c.add_argument("src", help="an .mcap file, a folder of them, or a rosbag2 folder")
+    c.add_argument("src", help="an .mcap/.db3 file, a rosbag2 folder, or a folder of them")
     c.add_argument("--out", required=True, help="the store")
-    c.add_argument("--topics", help="topic map YAML (roles -> topics, tolerances; see docs/teleop.md)")
+    c.add_argument("--topics", help="topic map YAML (roles -> topics, joint names, tolerances; see docs/teleop.md)")
+    c.add_argument("--cameras", choices=["auto", "none"],
+                   help="auto: a view per image topic, named from the topic; none: a dataset without cameras "
+                        "(default: the topic map's views)")
+    c.add_argument("--skip-bad", action="store_true", help="skip logs that cannot be converted, list them in the report")
     c.add_argument("--fps", type=int, default=20)
     c.add_argument("--instruction", help="instruction for logs without our episode metadata")
     c.add_argument("--no-cache", action="store_true", help="do not build the sampling cache afterwards")

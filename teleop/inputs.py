@@ -66,8 +66,10 @@ class ReplayInput:
 
     def __init__(self, path: str | Path, profile: str = "sdl"):
         from converters.franka.read import read_episode
+        from converters.franka.topics import TopicMap
 
-        ep = read_episode(Path(path), {"joy": ["/joy"]}, required=("joy",))
+        joy_only = TopicMap(arm=(), gripper=(), pose=(), cameras={})
+        ep = read_episode(Path(path), joy_only, camera_mode="none", required=("joy",))
         stream = ep.streams["joy"]
         self.profile = ep.metadata.get("controller_profile", profile)
         self.times = (stream.times - stream.times[0]) / 1e9

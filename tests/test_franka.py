@@ -144,7 +144,7 @@ def test_a_truncated_mcap_converts_what_is_recoverable_or_fails_clearly(tmp_path
     cut = tmp_path / "cut.mcap"
     cut.write_bytes(data[:len(data) // 2])
     assert main(["convert", "franka", str(cut), "--out", str(tmp_path / "s")]) == 0
-    out = capsys.readouterr().out
+    out = capsys.readouterr().err
     assert "warning: cut.mcap: truncated or damaged after" in out
     r = DatasetReader(tmp_path / "s" / NAME)
     assert 0 < r.num_frames < 60
@@ -188,9 +188,9 @@ def test_json_channels_in_a_bare_mcap(tmp_path):
             w.add_message(arm, log_time=t, publish_time=t, data=js.dumps(
                 {"header": {"stamp": stamp}, "name": [f"fr3_joint{j}" for j in range(1, 8)], "position": q}).encode())
             w.add_message(grip, log_time=t, publish_time=t, data=js.dumps(
-                {"header": {"stamp": stamp}, "name": ["a", "b"], "position": [0.03, 0.03]}).encode())
+                {"header": {"stamp": stamp}, "name": ["fr3_finger_joint1", "fr3_finger_joint2"], "position": [0.03, 0.03]}).encode())
         w.finish()
-    run_franka(path, tmp_path / "store", FrankaOptions(progress=False, instruction="json"))
+    run_franka(path, tmp_path / "store", FrankaOptions(progress=False, instruction="json", cameras="none"))
     r = DatasetReader(tmp_path / "store" / NAME)
     assert r.num_frames == 29 and not r.features.video_keys
     state = r.frames(0, columns=["observation.state"])["observation.state"]
@@ -244,12 +244,12 @@ def test_protobuf_channels(tmp_path):
             t = 10**18 + k * 50_000_000
             for topic, names, pos in (("/franka/joint_states", [f"fr3_joint{j}" for j in range(1, 8)],
                                        (kin.Q_READY + 0.01 * k).tolist()),
-                                      ("/franka_gripper/joint_states", ["a", "b"], [0.02, 0.02])):
+                                      ("/franka_gripper/joint_states", ["fr3_finger_joint1", "fr3_finger_joint2"], [0.02, 0.02])):
                 msg = JointState(name=names, position=pos)
                 msg.timestamp.FromNanoseconds(t)
                 w.write_message(topic, msg, log_time=t, publish_time=t)
         w.finish()
-    run_franka(path, tmp_path / "store", FrankaOptions(progress=False, instruction="proto"))
+    run_franka(path, tmp_path / "store", FrankaOptions(progress=False, instruction="proto", cameras="none"))
     state = DatasetReader(tmp_path / "store" / NAME).frames(0, columns=["observation.state"])["observation.state"]
     assert len(state) == 19 and np.allclose(state[:, 7], 0.04)
     assert np.allclose(state[:, :7], kin.Q_READY + 0.01 * np.arange(19)[:, None], atol=1e-6)
@@ -278,11 +278,11 @@ def test_pose_from_the_franka_robot_state_topic(tmp_path):
             tcp = kin.fk(q)
             w.write(arm, t, ts.serialize_cdr(m.joint_state(t, [f"fr3_joint{j}" for j in range(1, 8)], q),
                                              "sensor_msgs/msg/JointState"))
-            w.write(grip, t, ts.serialize_cdr(m.joint_state(t, ["a", "b"], [0.01, 0.01]), "sensor_msgs/msg/JointState"))
+            w.write(grip, t, ts.serialize_cdr(m.joint_state(t, ["fr3_finger_joint1", "fr3_finger_joint2"], [0.01, 0.01]), "sensor_msgs/msg/JointState"))
             state = ts.types[name](header=m.header(t), o_t_ee=m.pose_stamped(t, tcp[:3, 3] + offset,
                                                                               kin.matrix_quat(tcp[:3, :3])))
             w.write(rs, t, ts.serialize_cdr(state, name))
-    run_franka(tmp_path / "bag", tmp_path / "store", FrankaOptions(progress=False, instruction="rs"))
+    run_franka(tmp_path / "bag", tmp_path / "store", FrankaOptions(progress=False, instruction="rs", cameras="none"))
     got = DatasetReader(tmp_path / "store" / NAME).frames(0, columns=["observation.state"])["observation.state"]
     want = np.array([kin.fk(kin.Q_READY + 0.01 * k)[:3, 3] + offset for k in range(9)])
     assert np.allclose(got[:, 8:11], want, atol=1e-6)

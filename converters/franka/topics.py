@@ -2,7 +2,10 @@
 
 Defaults fit both our recorder (teleop/recorder.py) and franka_ros2 (`/franka/joint_states`,
 `/franka_gripper/joint_states` at 15 Hz, the robot-state broadcaster's `current_pose`). Each role
-lists candidate topics; the first present in a file is used.
+lists candidate topics; the first present in a file is used; several roles may name one topic
+(`/joint_states` merging arm and fingers). Joints are picked by name: `arm_joints` (the FR3's
+seven) and `gripper_joints` (the fingers, each half the opening width); the defaults accept
+franka_ros2's `fr3_*` and franka_ros's `panda_*` names.
 """
 
 from __future__ import annotations
@@ -13,6 +16,13 @@ from pathlib import Path
 import yaml
 
 from lola_data.errors import LolaDataError
+
+
+FR3_ARM = tuple(f"fr3_joint{i}" for i in range(1, 8))
+PANDA_ARM = tuple(f"panda_joint{i}" for i in range(1, 8))
+FR3_FINGERS = ("fr3_finger_joint1", "fr3_finger_joint2")
+PANDA_FINGERS = ("panda_finger_joint1", "panda_finger_joint2")
+ARM_DOF = 7  # the state's joint_1..7
 
 
 @dataclass(frozen=True)
@@ -28,6 +38,9 @@ class TopicMap:
         "top": ("/cameras/top/image_raw/compressed",),
         "wrist": ("/cameras/wrist/image_raw/compressed",)})
     joy: tuple[str, ...] = ("/joy",)
+    arm_joints: tuple[tuple[str, ...], ...] = (FR3_ARM, PANDA_ARM)  # candidate name lists, first match wins
+    gripper_joints: tuple[tuple[str, ...], ...] = (FR3_FINGERS, PANDA_FINGERS)
+    explicit_cameras: bool = False  # the user's map names the cameras: each must match a topic
     reference: str = "arm"  # the stream whose clock drives the frames
     tolerance_s: dict[str, float] = field(default_factory=lambda: {
         "arm": 0.1, "gripper": 0.1, "pose": 0.1, "camera": 0.05})  # gripper at 15 Hz: hold-last <= 100 ms
@@ -50,7 +63,8 @@ def load_topic_map(path: str | Path | None) -> TopicMap:
     except (OSError, yaml.YAMLError) as exc:
         raise LolaDataError(f"{path}: cannot read the topic map ({exc})") from exc
     base = TopicMap()
-    known = {"arm", "gripper", "pose", "cameras", "joy", "reference", "tolerance_s", "max_gap_s"}
+    known = {"arm", "gripper", "pose", "cameras", "joy", "reference", "tolerance_s", "max_gap_s", "arm_joints",
+             "gripper_joints"}
     bad = set(doc) - known
     if bad:
         raise LolaDataError(f"{path}: unknown field(s) {', '.join(sorted(bad))} (known: {', '.join(sorted(known))})")
@@ -60,7 +74,16 @@ def load_topic_map(path: str | Path | None) -> TopicMap:
 
     kw = {k: topics(doc[k]) for k in ("arm", "gripper", "pose", "joy") if k in doc}
     if "cameras" in doc:
+        if not isinstance(doc["cameras"], dict) or not all(isinstance(v, str) and v for v in doc["cameras"]):
+            raise LolaDataError(f"{path}: cameras: a mapping of view name -> topic(s), got {doc['cameras']!r}")
         kw["cameras"] = {view: topics(t) for view, t in doc["cameras"].items()}
+        kw["explicit_cameras"] = True
+    for k, counts in (("arm_joints", (ARM_DOF,)), ("gripper_joints", (1, 2))):
+        if k in doc:
+            names = doc[k]
+            if not isinstance(names, list) or len(names) not in counts or not all(isinstance(n, str) for n in names):
+                raise LolaDataError(f"{path}: {k}: a list of {' or '.join(map(str, counts))} joint names, got {names!r}")
+            kw[k] = (tuple(names),)
     if "tolerance_s" in doc:
         kw["tolerance_s"] = {**base.tolerance_s, **{k: float(v) for k, v in doc["tolerance_s"].items()}}
     for k in ("reference", "max_gap_s"):
