@@ -59,12 +59,12 @@ def cdr_decoder(path: Path, topic: str, schema) -> Callable[[bytes], Any]:
     return lambda data: ts.deserialize_cdr(data, full)
 
 
-def db3_decoder(reader, topic: str, msgtype: str) -> Callable[[], Callable[[bytes], Any]]:
-    """Builds a decoder of one sqlite3 topic through the reader's typestore (embedded or default)."""
+def db3_decoder(path: Path, typestore, topic: str, msgtype: str) -> Callable[[], Callable[[bytes], Any]]:
+    """Builds a decoder of one sqlite3 topic through the file's typestore (embedded or default)."""
 
     def build() -> Callable[[bytes], Any]:
-        if msgtype not in reader.typestore.types:
-            raise LolaDataError(f"{reader.paths[0]}: topic {topic}: type {msgtype} is defined neither in the file "
+        if msgtype not in typestore.types:
+            raise LolaDataError(f"{path}: topic {topic}: type {msgtype} is defined neither in the file "
                                 "nor in the default ROS 2 (Humble) typestore")
-        return lambda data: reader.deserialize(data, msgtype)
+        return lambda data: typestore.deserialize_cdr(data, msgtype)
     return build

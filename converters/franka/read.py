@@ -103,6 +103,13 @@ def _decode_topic(log: LogContents, topic: str, roles: list[str], topics: TopicM
     return {r: Stream(topic, times, order, cols[r]) for r in roles}
 
 
+def _check_types(path: Path, chosen: dict[str, str], types: dict[str, str]) -> None:
+    for role, topic in chosen.items():
+        if not R.accepts(role, types[topic]):
+            raise LogError(f"{path}: topic {topic} carries {types[topic] or 'schemaless messages'}; the {role} role "
+                           f"takes {' or '.join(R.ROLE_TYPES[R.role_kind(role)])}")
+
+
 def read_episode(path: Path, topics: TopicMap, camera_mode: str = "map",
                  required: tuple[str, ...] = ("arm", "gripper")) -> Episode:
     roles = topics.roles()
@@ -115,12 +122,11 @@ def read_episode(path: Path, topics: TopicMap, camera_mode: str = "map",
         need = "; ".join(f"{r}: one of {', '.join(roles[r])}" for r in missing)
         found = ", ".join(f"{t} ({ty or 'no schema'})" for t, ty in sorted(types.items())) or "none"
         raise LogError(f"{path}: missing topics for {need}. The file has: {found}")
+    _check_types(path, chosen, types)  # before anything is decoded
     plan = plan_cameras(str(path), types, topics.cameras, camera_mode, topics.explicit_cameras)
-    chosen.update({f"camera:{v}": t for v, t in plan.views.items()})
-    for role, topic in chosen.items():  # before anything is decoded
-        if not R.accepts(role, types[topic]):
-            raise LogError(f"{path}: topic {topic} carries {types[topic] or 'schemaless messages'}; the {role} role "
-                           f"takes {' or '.join(R.ROLE_TYPES[R.role_kind(role)])}")
+    cams = {f"camera:{v}": t for v, t in plan.views.items()}
+    _check_types(path, cams, types)
+    chosen.update(cams)
     for role in required:
         if not log.topics[chosen[role]].count:
             raise LogError(f"{path}: topic {chosen[role]} ({role}) holds no messages")

@@ -146,8 +146,9 @@ def read_db3(path: Path, want: Want, position0: int = 0) -> LogContents:
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
         raise LogError(f"{path}: not a readable rosbag2 sqlite3 file ({type(exc).__name__}: {first})") from exc
     try:
+        ts = reader.typestore  # closing the reader resets it
         topics = {c.topic: Topic(c.topic, c.msgtype, c.ext.serialization_format, c.msgcount, c.msgcount,
-                                 decoder=db3_decoder(reader, c.topic, c.msgtype))
+                                 decoder=db3_decoder(path, ts, c.topic, c.msgtype))
                   for c in reader.connections}
         conns = [c for c in reader.connections if want(c.topic, c.msgtype)]
         messages: dict[str, list] = {c.topic: [] for c in conns}
