@@ -75,3 +75,73 @@ def write_franka_bag(path: Path, seed: int = 0, *, jump_at_s: float | None = 2.0
 TOPIC_MAP = """cameras:
   primary: /camera/color/image_raw/compressed
 """
+
+
+RIG_CAMERAS = {"/cam_right/image/compressed": (200, 40, 40), "/cam_left/image/compressed": (40, 200, 40),
+               "/cam_top/image/compressed": (40, 40, 200), "/cam_wrist/image/compressed": (200, 200, 40)}
+
+
+def _raw_image(ts, t_ns: int, rgb: tuple[int, int, int], encoding: str):
+    img = np.zeros((48, 64, 3), np.uint8) + np.array(rgb, np.uint8)
+    if encoding == "bgr8":
+        img = img[..., ::-1]
+    return ts.types["sensor_msgs/msg/Image"](header=m.header(t_ns, "cam"), height=48, width=64, encoding=encoding,
+                                             is_bigendian=0, step=64 * 3, data=np.ascontiguousarray(img).reshape(-1))
+
+
+def _depth_image(ts, t_ns: int):
+    return ts.types["sensor_msgs/msg/Image"](header=m.header(t_ns, "depth"), height=4, width=4, encoding="16UC1",
+                                             is_bigendian=0, step=8, data=np.zeros(32, np.uint8))
+
+
+def write_rig_bag(path: Path, *, cameras: dict[str, tuple[int, int, int]] | None = None,
+                  raw: dict[str, str] | None = None, garbage: dict[str, range] | None = None, merged: bool = False,
+                  arm_names: list[str] | None = None, depth: bool = False, seconds: float = 2.0,
+                  sqlite: bool = False) -> None:
+    """A franka_ros2-style rosbag2 bag written by rosbags: arm at 100 Hz (or one merged
+    /joint_states at 30 Hz carrying arm and fingers, in shuffled order), the gripper at 15 Hz,
+    cameras at 30 Hz (flat-colour JPEGs; `raw` topics as sensor_msgs/Image in the given
+    encoding; `garbage` message indices carry bytes that are no image)."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    ts = m.typestore()
+    cameras = RIG_CAMERAS if cameras is None else cameras
+    raw, garbage = raw or {}, garbage or {}
+    arm_names = arm_names or [f"fr3_joint{j}" for j in range(1, 8)]
+    fingers = ["fr3_finger_joint1", "fr3_finger_joint2"]
+    start = 1_700_000_000_000_000_000
+    types = {"/franka/joint_states": "sensor_msgs/msg/JointState", "/joint_states": "sensor_msgs/msg/JointState",
+             "/franka_gripper/joint_states": "sensor_msgs/msg/JointState", "/cam_top/depth/image_raw": "sensor_msgs/msg/Image"}
+    rates = {"/joint_states": 30} if merged else {"/franka/joint_states": 100, "/franka_gripper/joint_states": 15}
+    for topic in cameras:
+        types[topic], rates[topic] = ("sensor_msgs/msg/Image" if topic in raw else "sensor_msgs/msg/CompressedImage"), 30
+    if depth:
+        rates["/cam_top/depth/image_raw"] = 30
+    events = sorted((i / hz, topic, i) for topic, hz in rates.items() for i in range(int(seconds * hz)))
+    with Writer(path, version=9, storage_plugin=StoragePlugin.SQLITE3 if sqlite else StoragePlugin.MCAP) as w:
+        conns = {t: w.add_connection(t, types[t], typestore=ts) for t in rates}
+        for ti, topic, i in events:
+            t_ns = start + int(round(ti * 1e9))
+            q = kin.Q_READY[:len(arm_names)] + 0.05 * np.sin(ti + np.arange(len(arm_names)))
+            width = 0.04 + 0.02 * np.sin(ti)
+            if topic == "/joint_states":
+                names, pos = arm_names + fingers, list(q) + [width / 2] * 2
+                order = [3, 8, 0, 5, 1, 7, 2, 6, 4][:len(names)]
+                msg = m.joint_state(t_ns, [names[k] for k in order], [pos[k] for k in order])
+            elif topic == "/franka/joint_states":
+                msg = m.joint_state(t_ns, arm_names, q)
+            elif topic == "/franka_gripper/joint_states":
+                msg = m.joint_state(t_ns, fingers, [width / 2] * 2)
+            elif topic.endswith("depth/image_raw"):
+                msg = _depth_image(ts, t_ns)
+            elif topic in raw:
+                msg = _raw_image(ts, t_ns, cameras[topic], raw[topic])
+            else:
+                img = np.zeros((48, 64, 3), np.uint8) + np.array(cameras[topic][::-1], np.uint8)  # BGR for OpenCV
+                data = b"not a jpeg" if i in garbage.get(topic, ()) else cv2.imencode(".jpg", img)[1].tobytes()
+                msg = m.compressed_image(t_ns, data, "cam")
+            w.write(conns[topic], t_ns, ts.serialize_cdr(msg, types[topic]))
+
+
+def rig_joint_positions(seconds_at: np.ndarray, dof: int = 7) -> np.ndarray:
+    return kin.Q_READY[None, :dof] + 0.05 * np.sin(seconds_at[:, None] + np.arange(dof)[None])

@@ -286,3 +286,120 @@ def test_pose_from_the_franka_robot_state_topic(tmp_path):
     got = DatasetReader(tmp_path / "store" / NAME).frames(0, columns=["observation.state"])["observation.state"]
     want = np.array([kin.fk(kin.Q_READY + 0.01 * k)[:3, 3] + offset for k in range(9)])
     assert np.allclose(got[:, 8:11], want, atol=1e-6)
+
+
+def _lines(capsys) -> list[str]:
+    return [x for x in capsys.readouterr().err.splitlines() if x.startswith("lola-data")]
+
+
+def test_franka_ros2_cameras_with_free_names_are_an_error_naming_them_then_auto_or_a_map(tmp_path, capsys):
+    from franka_helpers import RIG_CAMERAS, write_rig_bag
+
+    bag = tmp_path / "rig"
+    write_rig_bag(bag, depth=True)
+    assert main(["convert", "franka", str(bag), "--out", str(tmp_path / "s0")]) == 1
+    err = _lines(capsys)
+    assert len(err) == 1 and err[0].startswith(f"lola-data: error: {bag}: camera primary, secondary, top, wrist: ")
+    assert all(t in err[0] for t in RIG_CAMERAS) and "--cameras auto" in err[0]
+    assert ("`cameras: {primary: /cam_right/image/compressed, secondary: /cam_left/image/compressed, "
+            "top: /cam_top/image/compressed, wrist: /cam_wrist/image/compressed}`") in err[0]
+    assert not (tmp_path / "s0" / NAME).exists()
+    shipped = Path(__file__).resolve().parents[1] / "converters/franka/topic_maps/franka_ros2_cam_views.yaml"
+    for k, extra in enumerate((["--cameras", "auto"], ["--topics", str(shipped)])):
+        store = tmp_path / f"s{k + 1}"
+        assert main(["convert", "franka", str(bag), "--out", str(store), "--no-cache", *extra]) == 0
+        assert _lines(capsys) == [f"lola-data: warning: rig: image topics in no camera view: /cam_top/depth/image_raw "
+                                  "(sensor_msgs/msg/Image)"]
+        r = DatasetReader(store / NAME)
+        want = {"primary": "/cam_right/image/compressed", "secondary": "/cam_left/image/compressed",
+                "top": "/cam_top/image/compressed", "wrist": "/cam_wrist/image/compressed"}
+        assert set(r.features.video_keys) == {f"observation.images.{v}" for v in want}
+        for view, topic in want.items():  # each view shows its own camera's colour
+            img = r.video_frames(0, f"observation.images.{view}", [3])[0]
+            assert np.abs(img.reshape(-1, 3).mean(0) - RIG_CAMERAS[topic]).max() < 12, view
+        report = json.loads(sorted((store / ".reports").glob("convert-franka-*.json"))[-1].read_text())
+        assert report["logs"][0]["cameras"] == want
+        assert report["logs"][0]["unmapped_image_topics"] == {"/cam_top/depth/image_raw": "sensor_msgs/msg/Image"}
+
+
+def test_raw_images_in_rgb8_and_bgr8_and_a_log_without_cameras_needs_a_flag(tmp_path, capsys):
+    from franka_helpers import write_rig_bag
+
+    bag = tmp_path / "raw"
+    write_rig_bag(bag, cameras={"/wrist_camera/color/image_raw": (10, 120, 230), "/front/image_raw": (230, 120, 10)},
+                  raw={"/wrist_camera/color/image_raw": "bgr8", "/front/image_raw": "rgb8"})
+    run_franka(bag, tmp_path / "s", FrankaOptions(progress=False, cameras="auto", cache=False))
+    r = DatasetReader(tmp_path / "s" / NAME)
+    assert set(r.features.video_keys) == {"observation.images.primary", "observation.images.wrist"}
+    assert np.abs(r.video_frames(0, "observation.images.wrist", [0])[0].reshape(-1, 3).mean(0) - (10, 120, 230)).max() < 12
+    assert np.abs(r.video_frames(0, "observation.images.primary", [0])[0].reshape(-1, 3).mean(0) - (230, 120, 10)).max() < 12
+    bare = tmp_path / "bare"
+    write_rig_bag(bare, cameras={})
+    assert main(["convert", "franka", str(bare), "--out", str(tmp_path / "s2")]) == 1
+    assert _lines(capsys) == [f"lola-data: error: {bare}: no camera topic; pass --cameras none to convert it without "
+                              "cameras"]
+    assert main(["convert", "franka", str(bare), "--out", str(tmp_path / "s2"), "--cameras", "none", "--no-cache"]) == 0
+    assert not DatasetReader(tmp_path / "s2" / NAME).features.video_keys
+
+
+def test_undecodable_frames_are_counted_and_dropped_like_missing_ones(tmp_path, capsys):
+    from franka_helpers import write_rig_bag
+
+    bag = tmp_path / "bad_frames"
+    write_rig_bag(bag, cameras={"/cam_wrist/image/compressed": (200, 200, 40)},
+                  garbage={"/cam_wrist/image/compressed": range(20, 29)})  # 0.67-0.97 s: longer than the tolerance
+    report = run_franka(bag, tmp_path / "s", FrankaOptions(progress=False, cameras="auto", cache=False))
+    log = report["logs"][0]
+    assert 0 < log["undecodable_frames"]["wrist"] <= 9 and log["dropped"]["camera:wrist stale"] > 0
+    assert log["runs"] == 2  # the outage splits the log
+    assert any("camera wrist:" in x and "did not decode" in x for x in _lines(capsys))
+    r = DatasetReader(tmp_path / "s" / NAME)
+    assert r.num_episodes == 2 and r.num_frames == log["frames"]
+
+
+def test_arm_and_gripper_on_one_merged_topic_picked_by_name_in_a_sqlite3_bag(tmp_path):
+    from franka_helpers import rig_joint_positions, write_rig_bag
+
+    bag = tmp_path / "merged"
+    write_rig_bag(bag, cameras={}, merged=True, sqlite=True)
+    report = run_franka(bag, tmp_path / "s", FrankaOptions(progress=False, cameras="none", cache=False))
+    assert report["logs"][0]["topics"] == {"arm": "/joint_states", "gripper": "/joint_states"}
+    state = DatasetReader(tmp_path / "s" / NAME).frames(0, columns=["observation.state"])["observation.state"]
+    t = np.arange(len(state)) / 20  # 30 Hz joints sampled as-of at 20 fps: frame k holds message floor(k * 1.5)
+    seconds = np.floor(np.arange(len(state)) * 1.5 + 1e-9) / 30
+    assert np.allclose(state[:, :7], rig_joint_positions(seconds), atol=1e-6) and len(t) > 30
+    assert np.allclose(state[:, 7], 0.04 + 0.02 * np.sin(seconds), atol=1e-6)
+
+
+def test_an_arm_with_six_joints_fails_up_front_and_leaves_no_staging(tmp_path, capsys):
+    from franka_helpers import write_rig_bag
+
+    bag = tmp_path / "six"
+    write_rig_bag(bag, cameras={}, arm_names=[f"fr3_joint{j}" for j in range(1, 7)])
+    assert main(["convert", "franka", str(bag), "--out", str(tmp_path / "s"), "--cameras", "none"]) == 1
+    err = _lines(capsys)
+    assert len(err) == 1 and "topic /franka/joint_states: message 0: arm joints fr3_joint1" in err[0]
+    assert "(it has: fr3_joint1, fr3_joint2, fr3_joint3, fr3_joint4, fr3_joint5, fr3_joint6)" in err[0]
+    assert not (tmp_path / "s" / NAME).exists() and not (tmp_path / "s" / ".staging").exists()
+    (tmp_path / "map.yaml").write_text("arm_joints: [a, b, c]\n")
+    assert main(["convert", "franka", str(bag), "--out", str(tmp_path / "s"), "--topics", str(tmp_path / "map.yaml")]) == 1
+    assert _lines(capsys) == [f"lola-data: error: {tmp_path / 'map.yaml'}: arm_joints: a list of 7 joint names, "
+                              "got ['a', 'b', 'c']"]
+
+
+def test_skip_bad_converts_the_good_logs_and_reports_every_bad_one(tmp_path, capsys):
+    from franka_helpers import write_rig_bag
+
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    write_rig_bag(logs / "good", cameras={}, seconds=1.0)
+    write_rig_bag(logs / "six", cameras={}, arm_names=[f"fr3_joint{j}" for j in range(1, 7)], seconds=1.0)
+    (logs / "junk.mcap").write_bytes(b"\x89MCAP0\r\n not really")
+    assert main(["convert", "franka", str(logs), "--out", str(tmp_path / "s"), "--cameras", "none"]) == 1
+    assert main(["convert", "franka", str(logs), "--out", str(tmp_path / "s"), "--cameras", "none", "--skip-bad",
+                 "--no-cache"]) == 0
+    skipped = [x for x in _lines(capsys) if x.startswith("lola-data: skipped")]
+    assert len(skipped) == 2 and "junk.mcap" in skipped[0] and "six" in skipped[1]
+    report = json.loads(sorted((tmp_path / "s" / ".reports").glob("convert-franka-*.json"))[-1].read_text())
+    assert [Path(b["log"]).name for b in report["bad_logs"]] == ["junk.mcap", "six"]
+    assert DatasetReader(tmp_path / "s" / NAME).num_episodes == 1

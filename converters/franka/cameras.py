@@ -84,7 +84,8 @@ def auto_views(topics: list[str]) -> dict[str, str]:
         while name in views:
             name, k = f"{descriptive_name(topic)}_{k}", k + 1
         views[name] = topic
-    return views
+    order = ("primary", "secondary", "top", "wrist")
+    return {v: views[v] for v in sorted(views, key=lambda v: (order.index(v) if v in order else len(order), v))}
 
 
 def is_depth(topic: str) -> bool:

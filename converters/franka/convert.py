@@ -148,8 +148,8 @@ def _resample(ep: Episode, streams: dict[str, Stream], topics: TopicMap, fps: in
 
 
 def check_frames(ep: Episode, topics: TopicMap, fps: int) -> Checked:
-    """Decode every camera frame the runs use; a frame that fails is taken out of its stream (as
-    if it never arrived) and the log resampled, until every frame used decodes."""
+    """Decode every camera frame the runs pick; a frame that fails is taken out of its stream (as
+    if it never arrived) and the log resampled, until every frame picked decodes."""
     streams = dict(ep.streams)
     bad: dict[str, set[int]] = {v: set() for v in ep.cameras.views}
     good: dict[str, set[int]] = {v: set() for v in ep.cameras.views}
@@ -160,7 +160,7 @@ def check_frames(ep: Episode, topics: TopicMap, fps: int) -> Checked:
         for view, topic in ep.cameras.views.items():
             s = streams[f"camera:{view}"]
             for run in res.runs:
-                for i in (run.index[f"camera:{view}"][:-1] if len(run.times) > 1 else ()):
+                for i in run.index[f"camera:{view}"]:  # the last frames too: they decide where runs end
                     position = int(s.order[i])
                     if position in good[view] or position in bad[view]:
                         continue
@@ -246,10 +246,10 @@ def run_franka(src: str | Path, store: str | Path, opt: FrankaOptions) -> dict:
                 if not opt.skip_bad:
                     raise
                 bad.append({"log": str(path), "error": str(exc)})
-                print(f"lola-data: skipped: {exc}", file=sys.stderr)
+                tqdm.write(f"lola-data: skipped: {exc}", file=sys.stderr)
                 continue
             for w in results[-1]["warnings"]:
-                print(f"lola-data: warning: {w}", file=sys.stderr)
+                tqdm.write(f"lola-data: warning: {w}", file=sys.stderr)
     if not results:
         raise LogError(f"{src}: none of {len(logs)} log(s) converted; the report lists why")
     sidecar.merge_meta(store, NAME, META_FILE)

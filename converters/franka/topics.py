@@ -28,7 +28,7 @@ ARM_DOF = 7  # the state's joint_1..7
 @dataclass(frozen=True)
 class TopicMap:
     arm: tuple[str, ...] = ("/franka/joint_states", "/joint_states")
-    gripper: tuple[str, ...] = ("/franka_gripper/joint_states",)
+    gripper: tuple[str, ...] = ("/franka_gripper/joint_states", "/joint_states")  # /joint_states: merged
     pose: tuple[str, ...] = ("/franka_robot_state_broadcaster/current_pose",  # PoseStamped
                              "/franka_robot_state_broadcaster/robot_state")  # FrankaRobotState.o_t_ee
     # pose is optional: without it the TCP pose is FK of the joints
