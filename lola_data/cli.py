@@ -109,7 +109,7 @@ def _add_convert_franka(conv) -> None:
 def _teleop_record(args: argparse.Namespace) -> None:
     from teleop.inputs import open_input
     from teleop.mapping import TeleopConfig
-    from teleop.recorder import record
+    from teleop.recorder import Rates, record
 
     if args.backend != "sim":
         raise LolaDataError(f"backend {args.backend!r}: only 'sim' ships; a real robot implements teleop.robot.Robot "
@@ -118,10 +118,16 @@ def _teleop_record(args: argparse.Namespace) -> None:
 
     source = open_input(args.input, args.profile)
     cfg = TeleopConfig(profile=source.profile, deadman=args.deadman)
+    rates = Rates(control=args.control_rate, record=args.record_rate)
     r = record(SimFranka(), source, args.out, args.instruction, seconds=args.seconds,
-               subtasks=args.subtasks.split(";") if args.subtasks else None, cfg=cfg)
-    print(f"recorded {r['control_steps']} control steps and {r['camera_frames']} frames per camera "
-          f"({r['seconds']} s, {len(r['subtask_marks'])} sub-task marks) -> {r['out']}")
+               subtasks=args.subtasks.split(";") if args.subtasks else None, cfg=cfg, rates=rates,
+               realtime=args.realtime)
+    c, t = r["timing"]["control"], r["timing"]["control_step_compute"]
+    print(f"recorded {r['control_steps']} control steps, {r['record_steps']} proprio records and {r['camera_frames']} "
+          f"frames per camera ({r['seconds']} s, {len(r['subtask_marks'])} sub-task marks) -> {r['out']}")
+    print(f"control loop ({r['timing']['clock']} clock): {c['achieved_hz']} Hz achieved of {c['nominal_hz']:g}, "
+          f"jitter {c['jitter_ms_std']} ms std / {c['jitter_ms_max']} ms max; step work {t['p50_ms']} ms median, "
+          f"{t['max_ms']} ms max, {t['overruns']} overruns")
 
 
 def _group(sub, name: str, help: str):
@@ -140,6 +146,10 @@ def _add_teleop(sub) -> None:
     s.add_argument("--seconds", type=float, default=30.0, help="at most this long (B ends earlier)")
     s.add_argument("--profile", default="sdl", choices=["sdl", "xpad"], help="joy layout of replayed input")
     s.add_argument("--deadman", help="hold this button to move (e.g. back)")
+    s.add_argument("--control-rate", type=float, default=50.0, help="control loop Hz, at most 50 (default 50)")
+    s.add_argument("--record-rate", type=float, default=20.0, help="proprio recording Hz (default 20)")
+    s.add_argument("--realtime", action="store_true", help="pace the simulator in wall-clock time (timing as a "
+                   "real robot would see it)")
     s.set_defaults(func=_teleop_record)
 
 

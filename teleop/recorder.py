@@ -1,6 +1,13 @@
 """`lola-data teleop record`: drive a robot from a Joy source through the Xbox mapping and write
 one MCAP per episode.
 
+Three clocks, as in the paper's teleop system: the control loop (read the Joy, map, limit,
+command the TCP target: the robot's IK step) at `control_rate` (up to 50 Hz), the proprio
+recording at `record_rate` (20 Hz), the cameras at `camera_rate` (30 Hz). The times each control
+and recording step ran (the robot's clock; the wall clock with `realtime`) and how long each
+control step's work took give the achieved rates, jitter and overruns, written to the `timing`
+metadata record and returned.
+
 Topics (franka_ros2 names where franka_ros2 has one, so the converter's defaults fit both):
 
 | topic | type | rate |
@@ -9,13 +16,13 @@ Topics (franka_ros2 names where franka_ros2 has one, so the converter's defaults
 | /franka_gripper/joint_states | sensor_msgs/JointState (fr3_finger_joint1/2 = width / 2) | 20 Hz |
 | /franka_robot_state_broadcaster/current_pose | geometry_msgs/PoseStamped (TCP in the base frame) | 20 Hz |
 | /cameras/{right,left,top,wrist}/image_raw/compressed | sensor_msgs/CompressedImage (JPEG) | 30 Hz each |
-| /joy | sensor_msgs/Joy (raw, the driver's layout) | 20 Hz |
-| /teleop/command | geometry_msgs/TwistStamped (commanded EE velocity) | 20 Hz |
-| /teleop/gripper_command | sensor_msgs/JointState (commanded width) | 20 Hz |
+| /joy | sensor_msgs/Joy (raw, the driver's layout) | control rate |
+| /teleop/command | geometry_msgs/TwistStamped (commanded EE velocity) | control rate |
+| /teleop/gripper_command | sensor_msgs/JointState (commanded width) | control rate |
 
 Metadata records: `episode` (instruction, sub-task names, robot, cameras, controller profile,
-mapping config) written first, so a truncated file still has it; `subtask_marks` (the operator's
-marks, seconds from the start) written at the end. The file is written as `<out>.partial` and
+mapping config, the three rates) written first, so a truncated file still has it;
+`subtask_marks` (the operator's marks, seconds from the start) and `timing` written at the end. The file is written as `<out>.partial` and
 renamed when complete.
 """
 
@@ -25,24 +32,50 @@ import json
 import math
 import os
 import time
-from dataclasses import asdict
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import cv2
 
+from lola_data.errors import LolaDataError
 from teleop import kinematics as kin
 from teleop import mcap_out as m
 from teleop.inputs import JoySource
 from teleop.mapping import TeleopConfig, XboxMapper, apply
 from teleop.robot import CAMERAS, Robot
+from teleop.timing import compute_stats, loop_stats
 
 ARM_NAMES = [f"fr3_joint{i}" for i in range(1, 8)]
 FINGER_NAMES = ["fr3_finger_joint1", "fr3_finger_joint2"]
+MAX_CONTROL_HZ = 50.0  # the paper's teleop system controls the arm at up to 50 Hz
+
+
+@dataclass(frozen=True)
+class Rates:
+    control: float = 50.0  # Hz: Joy -> mapping -> limits -> IK step -> command
+    record: float = 20.0  # Hz: proprio topics
+    camera: float = 30.0  # Hz: each camera
+
+    def check(self) -> None:
+        if not 0 < self.control <= MAX_CONTROL_HZ:
+            raise LolaDataError(f"control rate {self.control} Hz: must be above 0 and at most {MAX_CONTROL_HZ:g} Hz")
+        for name, hz in (("record", self.record), ("camera", self.camera)):
+            if not hz > 0:
+                raise LolaDataError(f"{name} rate {hz} Hz: must be above 0")
+
+
+def _schedule(seconds: float, rates: Rates) -> list[tuple[float, int, str]]:
+    """(time, order at equal times, kind): at one instant the command goes first, then the record."""
+    ticks = set()
+    for order, (kind, hz) in enumerate((("control", rates.control), ("record", rates.record), ("camera", rates.camera))):
+        ticks |= {(k / hz, order, kind) for k in range(int(math.ceil(seconds * hz - 1e-9)))}
+    return sorted(ticks)
 
 
 def record(robot: Robot, source: JoySource, out: str | Path, instruction: str, *, seconds: float = 10.0,
-           subtasks: list[str] | None = None, cfg: TeleopConfig | None = None, rate: float = 20.0,
-           camera_rate: float = 30.0, start_ns: int | None = None) -> dict:
+           subtasks: list[str] | None = None, cfg: TeleopConfig | None = None, rates: Rates = Rates(),
+           start_ns: int | None = None, realtime: bool = False) -> dict:
+    rates.check()
     cfg = cfg or TeleopConfig(profile=source.profile)
     out = Path(out)
     partial = out.with_name(out.name + ".partial")
@@ -53,15 +86,19 @@ def record(robot: Robot, source: JoySource, out: str | Path, instruction: str, *
                            "cameras": json.dumps({"right": "primary", "left": "secondary", "top": "top",
                                                   "wrist": "wrist"}),
                            "controller_profile": cfg.profile, "mapping": json.dumps(asdict(cfg)),
-                           "proprio_rate_hz": rate, "camera_rate_hz": camera_rate})
+                           "control_rate_hz": rates.control, "proprio_rate_hz": rates.record,
+                           "camera_rate_hz": rates.camera})
     mapper = XboxMapper(cfg)
     target = robot.read_state().ee_pose
-    ticks = sorted({(k / rate, "control") for k in range(int(math.ceil(seconds * rate)))} |
-                   {(k / camera_rate, "camera") for k in range(int(math.ceil(seconds * camera_rate)))})
-    marks, now, steps, frames = [], 0.0, 0, 0
-    for t, kind in ticks:
+    marks, now, steps, records, frames = [], 0.0, 0, 0, 0
+    ran: dict[str, list[float]] = {"control": [], "record": []}
+    work: list[float] = []
+    wall0 = time.perf_counter()
+    for t, _, kind in _schedule(seconds, rates):
         robot.advance(t - now)
         now = t
+        if realtime:  # pace the loop in wall-clock time, as a real robot's clock does
+            time.sleep(max(0.0, wall0 + t - time.perf_counter()))
         stamp = t0 + int(round(t * 1e9))
         if kind == "camera":
             for cam in CAMERAS:
@@ -71,31 +108,42 @@ def record(robot: Robot, source: JoySource, out: str | Path, instruction: str, *
                         m.compressed_image(stamp, jpeg.tobytes(), cam), stamp)
             frames += 1
             continue
+        ran[kind].append(time.perf_counter() - wall0 if realtime else robot.read_state().stamp_ns / 1e9)
+        if kind == "record":
+            s = robot.read_state()
+            w.write("/franka/joint_states", "sensor_msgs/msg/JointState", m.joint_state(stamp, ARM_NAMES, s.joints),
+                    stamp)
+            w.write("/franka_gripper/joint_states", "sensor_msgs/msg/JointState",
+                    m.joint_state(stamp, FINGER_NAMES, [s.gripper_width / 2] * 2), stamp)
+            w.write("/franka_robot_state_broadcaster/current_pose", "geometry_msgs/msg/PoseStamped",
+                    m.pose_stamped(stamp, s.ee_pose[:3, 3], kin.matrix_quat(s.ee_pose[:3, :3])), stamp)
+            records += 1
+            continue
         raw = source.read(t)
         if raw is None:
             break
         axes, buttons = raw
-        cmd = mapper.step(axes, buttons, 1 / rate)
+        began = time.perf_counter()
+        cmd = mapper.step(axes, buttons, 1 / rates.control)
         target = apply(target, cmd.delta, cfg)
         robot.send(target, cmd.gripper_open)
-        s = robot.read_state()
+        work.append(time.perf_counter() - began)
         w.write("/joy", "sensor_msgs/msg/Joy", m.joy(stamp, axes, buttons), stamp)
         w.write("/teleop/command", "geometry_msgs/msg/TwistStamped",
-                m.twist_stamped(stamp, cmd.delta[:3] * rate, cmd.delta[3:] * rate), stamp)
+                m.twist_stamped(stamp, cmd.delta[:3] * rates.control, cmd.delta[3:] * rates.control), stamp)
         w.write("/teleop/gripper_command", "sensor_msgs/msg/JointState",
                 m.joint_state(stamp, ["gripper_width"], [0.08 if cmd.gripper_open else 0.0]), stamp)
-        w.write("/franka/joint_states", "sensor_msgs/msg/JointState", m.joint_state(stamp, ARM_NAMES, s.joints), stamp)
-        w.write("/franka_gripper/joint_states", "sensor_msgs/msg/JointState",
-                m.joint_state(stamp, FINGER_NAMES, [s.gripper_width / 2] * 2), stamp)
-        w.write("/franka_robot_state_broadcaster/current_pose", "geometry_msgs/msg/PoseStamped",
-                m.pose_stamped(stamp, s.ee_pose[:3, 3], kin.matrix_quat(s.ee_pose[:3, :3])), stamp)
         steps += 1
         if cmd.subtask_mark:
             marks.append(round(t, 6))
         if cmd.end_episode:
             break
+    timing = {"clock": "wall" if realtime else "robot", "control": loop_stats(ran["control"], rates.control),
+              "record": loop_stats(ran["record"], rates.record),
+              "control_step_compute": compute_stats(work, 1 / rates.control)}
     w.metadata("subtask_marks", {"marks_s": json.dumps(marks)})
+    w.metadata("timing", {"timing": json.dumps(timing)})
     w.close()
     os.replace(partial, out)
-    return {"out": str(out), "control_steps": steps, "camera_frames": frames, "seconds": round(now, 3),
-            "subtask_marks": marks}
+    return {"out": str(out), "control_steps": steps, "record_steps": records, "camera_frames": frames,
+            "seconds": round(now, 3), "subtask_marks": marks, "timing": timing}

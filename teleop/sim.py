@@ -49,12 +49,14 @@ class SimFranka:
         return RobotState(self.t_ns, self.q.copy(), float(self.width_m), kin.fk(self.q))
 
     def send(self, target_pose: np.ndarray, gripper_open: bool) -> None:
+        """The control loop's IK step: a few damped least-squares iterations toward the target per
+        command, like a tracking controller."""
         self.target = np.array(target_pose, float)
         self.gripper_target = GRIPPER_MAX if gripper_open else 0.0
+        for _ in range(3):
+            self.q = kin.ik_step(self.q, self.target)
 
     def advance(self, seconds: float) -> None:
-        for _ in range(3):  # a few IK iterations per control period, like a tracking controller
-            self.q = kin.ik_step(self.q, self.target)
         step = GRIPPER_SPEED * seconds
         self.width_m += float(np.clip(self.gripper_target - self.width_m, -step, step))
         self.t_ns += int(round(seconds * 1e9))

@@ -51,7 +51,7 @@ def test_round_trip_state_actions_cameras_and_subtasks(recorded):
                         for x in msgs["/franka_robot_state_broadcaster/current_pose"]])
         n = len(joints) - 1  # the recorder's 20 Hz ticks are the frames; the last has no next frame
         cols = r.frames(e, columns=["observation.state", "action", "task_index"])
-        assert r.episode(e).length == n == info[e]["control_steps"] - 1
+        assert r.episode(e).length == n == info[e]["record_steps"] - 1
         assert np.allclose(cols["observation.state"][:, :7], joints[:n], atol=1e-6)
         assert np.allclose(cols["observation.state"][:, 7], width[:n], atol=1e-6)
         assert np.allclose(cols["observation.state"][:, 8:11], pos[:n], atol=1e-6)
@@ -64,6 +64,8 @@ def test_round_trip_state_actions_cameras_and_subtasks(recorded):
     lines = [json.loads(x) for x in (store / NAME / "lola" / "franka_episodes.jsonl").read_text().splitlines()]
     assert lines[0]["instruction"] == "put the block in the bowl" and lines[0]["marks_s"] == info[0]["subtask_marks"]
     assert all(not log["dropped"] for log in report["logs"])
+    timing = report["logs"][0]["teleop_timing"]  # the recorder's timing record, carried into the report
+    assert timing["control"]["nominal_hz"] == 50 and timing["record"]["nominal_hz"] == 20
 
 
 def _expected_frames(stamps: dict, tol: dict, jump_at_ns: int | None, fps: int = 20) -> tuple[int, dict]:
@@ -162,7 +164,8 @@ def test_cli_records_a_scripted_episode(tmp_path, capsys):
     out = tmp_path / "e.mcap"
     assert main(["teleop", "record", "--input", f"scripted:{script}", "--out", str(out), "--instruction", "go",
                  "--seconds", "5"]) == 0
-    assert "recorded 11 control steps" in capsys.readouterr().out  # B ends the episode on its press
+    # B's press at 0.5 s ends it: control ticks 0, 0.02, ..., 0.5 at 50 Hz; proprio 0, 0.05, ..., 0.45 at 20 Hz
+    assert "recorded 26 control steps, 10 proprio records" in capsys.readouterr().out
     pos = [np.array([x.pose.position.x for x in _recorded_messages(out)["/franka_robot_state_broadcaster/current_pose"]])]
     assert pos[0][-1] > pos[0][0] + 0.03  # the stick moved the arm forward
     assert kin.Q_READY.shape == (7,)

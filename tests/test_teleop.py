@@ -125,3 +125,47 @@ def test_rendered_images_change_where_the_gripper_moves():
     assert near.mean() > 0.9
     for cam in ("left", "top", "wrist"):
         assert sim.render(cam).shape == (240, 320, 3)
+
+
+def test_control_loop_at_50hz_records_proprio_at_20hz_with_timing(tmp_path):
+    import json
+
+    from mcap.reader import make_reader
+    from rosbags.highlevel import AnyReader
+
+    from lola_data.errors import LolaDataError
+    from teleop.inputs import ScriptedInput
+    from teleop.recorder import Rates, record
+
+    out = tmp_path / "e.mcap"
+    steps = [{"seconds": 2.0, "left_y": 0.5}]
+    r = record(SimFranka(height=48, width=64), ScriptedInput(steps=steps), out, "go", seconds=2.0, start_ns=10**18)
+    stamps: dict = {}
+    with AnyReader([out]) as reader:
+        for conn, t, _ in reader.messages():
+            stamps.setdefault(conn.topic, []).append(t)
+    assert len(stamps["/joy"]) == len(stamps["/teleop/command"]) == r["control_steps"] == 100
+    assert len(stamps["/franka/joint_states"]) == r["record_steps"] == 40
+    assert set(np.diff(stamps["/joy"])) == {20_000_000} and set(np.diff(stamps["/franka/joint_states"])) == {50_000_000}
+    assert len(stamps["/cameras/wrist/image_raw/compressed"]) == 60
+    with open(out, "rb") as f:
+        meta = {m.name: m.metadata for m in make_reader(f).iter_metadata()}
+    timing = json.loads(meta["timing"]["timing"])
+    assert timing == r["timing"] and timing["clock"] == "robot"
+    assert timing["control"]["achieved_hz"] == 50.0 and timing["record"]["achieved_hz"] == 20.0
+    assert timing["control"]["iterations"] == 100 and timing["control_step_compute"]["max_ms"] > 0
+    assert meta["episode"]["control_rate_hz"] == "50.0" and meta["episode"]["proprio_rate_hz"] == "20.0"
+    with pytest.raises(LolaDataError, match="control rate 60.0 Hz: must be above 0 and at most 50 Hz"):
+        record(SimFranka(), ScriptedInput(steps=steps), tmp_path / "x.mcap", "go", rates=Rates(control=60.0))
+
+
+def test_loop_stats_from_iteration_times():
+    from teleop.timing import compute_stats, loop_stats
+
+    t = [0.0, 0.02, 0.041, 0.06, 0.08]  # one period 1 ms late, the next 1 ms early
+    s = loop_stats(t, 50.0)
+    assert s["achieved_hz"] == 50.0 and s["iterations"] == 5 and abs(s["jitter_ms_max"] - 1.0) < 1e-6
+    assert abs(s["jitter_ms_std"] - np.std([20, 21, 19, 20])) < 1e-3
+    assert loop_stats([1.0], 50.0)["achieved_hz"] is None
+    c = compute_stats([0.001, 0.003, 0.025], 0.02)
+    assert c["overruns"] == 1 and c["max_ms"] == 25.0 and c["p50_ms"] == 3.0
