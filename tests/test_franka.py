@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
@@ -217,45 +218,68 @@ def test_replaying_recorded_joy_reproduces_the_episode(tmp_path):
 
 
 def _proto_types():
-    """JointState/PoseStamped-shaped protobuf messages, built from descriptors (no generated code)."""
-    from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+    """Protobuf messages built from descriptors (no generated code): a JointState-shaped one, and
+    Foxglove's CompressedImage and RawImage with the field numbers of foxglove/schemas."""
+    from google.protobuf import descriptor_pb2, descriptor_pool, message_factory, timestamp_pb2
 
-    fd = descriptor_pb2.FileDescriptorProto(name="lola_test.proto", package="lola_test", syntax="proto3")
-    fd.dependency.append("google/protobuf/timestamp.proto")
     F = descriptor_pb2.FieldDescriptorProto
-    js = fd.message_type.add(name="JointState")
-    js.field.add(name="timestamp", number=1, type=F.TYPE_MESSAGE, type_name=".google.protobuf.Timestamp")
-    js.field.add(name="name", number=2, type=F.TYPE_STRING, label=F.LABEL_REPEATED)
-    js.field.add(name="position", number=3, type=F.TYPE_DOUBLE, label=F.LABEL_REPEATED)
     pool = descriptor_pool.DescriptorPool()
-    from google.protobuf import timestamp_pb2
-
     pool.AddSerializedFile(timestamp_pb2.DESCRIPTOR.serialized_pb)
-    pool.Add(fd)
-    return message_factory.GetMessageClass(pool.FindMessageTypeByName("lola_test.JointState"))
+    layouts = {"lola_test.JointState": [("timestamp", 1, "ts"), ("name", 2, F.TYPE_STRING, F.LABEL_REPEATED),
+                                        ("position", 3, F.TYPE_DOUBLE, F.LABEL_REPEATED)],
+               "foxglove.CompressedImage": [("timestamp", 1, "ts"), ("frame_id", 4, F.TYPE_STRING),
+                                            ("data", 2, F.TYPE_BYTES), ("format", 3, F.TYPE_STRING)],
+               "foxglove.RawImage": [("timestamp", 1, "ts"), ("frame_id", 7, F.TYPE_STRING), ("width", 2, F.TYPE_FIXED32),
+                                     ("height", 3, F.TYPE_FIXED32), ("encoding", 4, F.TYPE_STRING),
+                                     ("step", 5, F.TYPE_FIXED32), ("data", 6, F.TYPE_BYTES)]}
+    out = {}
+    for full, fields in layouts.items():
+        package, name = full.split(".")
+        fd = descriptor_pb2.FileDescriptorProto(name=f"{package}/{name}.proto", package=package, syntax="proto3")
+        fd.dependency.append("google/protobuf/timestamp.proto")
+        mt = fd.message_type.add(name=name)
+        for fname, number, kind, *label in fields:
+            if kind == "ts":
+                mt.field.add(name=fname, number=number, type=F.TYPE_MESSAGE, type_name=".google.protobuf.Timestamp")
+            else:
+                mt.field.add(name=fname, number=number, type=kind, label=label[0] if label else F.LABEL_OPTIONAL)
+        pool.Add(fd)
+        out[name] = message_factory.GetMessageClass(pool.FindMessageTypeByName(full))
+    return out
 
 
-def test_protobuf_channels(tmp_path):
-    """A protobuf logger's joint states decode through their own descriptors; FK gives the pose."""
+def test_protobuf_channels_with_foxglove_cameras(tmp_path):
+    """A protobuf logger's joint states decode through their own descriptors; FK gives the pose;
+    Foxglove CompressedImage and RawImage channels become views with --cameras auto."""
     from mcap_protobuf.writer import Writer
 
-    JointState = _proto_types()
+    types = _proto_types()
     path = tmp_path / "proto_log.mcap"
+    jpeg = cv2.imencode(".jpg", np.full((32, 48, 3), (40, 90, 200), np.uint8))[1].tobytes()  # BGR
+    rgb = np.zeros((32, 48, 3), np.uint8) + np.array([30, 160, 90], np.uint8)
     with open(path, "wb") as f:
         w = Writer(f)
         for k in range(20):
             t = 10**18 + k * 50_000_000
-            for topic, names, pos in (("/franka/joint_states", [f"fr3_joint{j}" for j in range(1, 8)],
-                                       (kin.Q_READY + 0.01 * k).tolist()),
-                                      ("/franka_gripper/joint_states", ["fr3_finger_joint1", "fr3_finger_joint2"], [0.02, 0.02])):
-                msg = JointState(name=names, position=pos)
+            msgs = [("/franka/joint_states", types["JointState"](name=[f"fr3_joint{j}" for j in range(1, 8)],
+                                                                 position=(kin.Q_READY + 0.01 * k).tolist())),
+                    ("/franka_gripper/joint_states", types["JointState"](name=["fr3_finger_joint1", "fr3_finger_joint2"],
+                                                                         position=[0.02, 0.02])),
+                    ("/scene_camera/compressed", types["CompressedImage"](data=jpeg, format="jpeg")),
+                    ("/wrist_camera/raw", types["RawImage"](width=48, height=32, encoding="rgb8", step=48 * 3,
+                                                            data=rgb.tobytes()))]
+            for topic, msg in msgs:
                 msg.timestamp.FromNanoseconds(t)
                 w.write_message(topic, msg, log_time=t, publish_time=t)
         w.finish()
-    run_franka(path, tmp_path / "store", FrankaOptions(progress=False, instruction="proto", cameras="none"))
-    state = DatasetReader(tmp_path / "store" / NAME).frames(0, columns=["observation.state"])["observation.state"]
+    run_franka(path, tmp_path / "store", FrankaOptions(progress=False, instruction="proto", cameras="auto", cache=False))
+    r = DatasetReader(tmp_path / "store" / NAME)
+    state = r.frames(0, columns=["observation.state"])["observation.state"]
     assert len(state) == 19 and np.allclose(state[:, 7], 0.04)
     assert np.allclose(state[:, :7], kin.Q_READY + 0.01 * np.arange(19)[:, None], atol=1e-6)
+    assert set(r.features.video_keys) == {"observation.images.primary", "observation.images.wrist"}
+    assert np.abs(r.video_frames(0, "observation.images.primary", [2])[0].reshape(-1, 3).mean(0) - (200, 90, 40)).max() < 12
+    assert np.abs(r.video_frames(0, "observation.images.wrist", [2])[0].reshape(-1, 3).mean(0) - (30, 160, 90)).max() < 12
 
 
 def test_pose_from_the_franka_robot_state_topic(tmp_path):
