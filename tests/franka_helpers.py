@@ -94,14 +94,42 @@ def _depth_image(ts, t_ns: int):
                                              is_bigendian=0, step=8, data=np.zeros(32, np.uint8))
 
 
+_NUMPY = {"bool": np.bool_, "int8": np.int8, "uint8": np.uint8, "byte": np.uint8, "char": np.uint8, "int16": np.int16,
+          "uint16": np.uint16, "int32": np.int32, "uint32": np.uint32, "int64": np.int64, "uint64": np.uint64,
+          "float32": np.float32, "float64": np.float64}
+COMMON_PACKAGES = ("std_msgs", "geometry_msgs", "sensor_msgs", "nav_msgs", "tf2_msgs", "diagnostic_msgs",
+                   "visualization_msgs", "trajectory_msgs", "shape_msgs", "stereo_msgs", "actionlib_msgs")
+
+
+def common_types(ts) -> list[str]:
+    return sorted(n for n in ts.types if n.split("/")[0] in COMMON_PACKAGES and "/msg/" in n)
+
+
+def default_message(ts, name: str):
+    """A message of any typestore type with every field at its zero value (walking the field
+    definitions: base types, nested types, fixed arrays, sequences)."""
+    def value(desc):
+        kind, detail = desc  # 1 base, 2 nested type, 3 fixed array, 4 sequence
+        if kind == 1:
+            return "" if detail[0] == "string" else False if detail[0] == "bool" else 0.0 if "float" in detail[0] else 0
+        if kind == 2:
+            return default_message(ts, detail)
+        sub, n = detail
+        if sub[0] == 1 and sub[1][0] in _NUMPY:
+            return np.zeros(n if kind == 3 else 0, _NUMPY[sub[1][0]])
+        return [value(sub) for _ in range(n)] if kind == 3 else []
+    return ts.types[name](**{f: value(d) for f, d in ts.fielddefs[name][1]})
+
+
 def write_rig_bag(path: Path, *, cameras: dict[str, tuple[int, int, int]] | None = None,
                   raw: dict[str, str] | None = None, garbage: dict[str, range] | None = None, merged: bool = False,
                   arm_names: list[str] | None = None, depth: bool = False, seconds: float = 2.0,
-                  sqlite: bool = False) -> None:
+                  sqlite: bool = False, extra_types: list[str] = ()) -> None:
     """A franka_ros2-style rosbag2 bag written by rosbags: arm at 100 Hz (or one merged
     /joint_states at 30 Hz carrying arm and fingers, in shuffled order), the gripper at 15 Hz,
     cameras at 30 Hz (flat-colour JPEGs; `raw` topics as sensor_msgs/Image in the given
-    encoding; `garbage` message indices carry bytes that are no image)."""
+    encoding; `garbage` message indices carry bytes that are no image); `extra_types`: a topic
+    `/other/<pkg>/<Type>` per type with 2 zero-valued messages."""
     from rosbags.rosbag2 import StoragePlugin, Writer
 
     ts = m.typestore()
@@ -117,7 +145,10 @@ def write_rig_bag(path: Path, *, cameras: dict[str, tuple[int, int, int]] | None
         types[topic], rates[topic] = ("sensor_msgs/msg/Image" if topic in raw else "sensor_msgs/msg/CompressedImage"), 30
     if depth:
         rates["/cam_top/depth/image_raw"] = 30
-    events = sorted((i / hz, topic, i) for topic, hz in rates.items() for i in range(int(seconds * hz)))
+    for name in extra_types:
+        topic = "/other/" + name.replace("/msg/", "/")
+        types[topic], rates[topic] = name, 2 / seconds
+    events = sorted((i / hz, topic, i) for topic, hz in rates.items() for i in range(int(round(seconds * hz))))
     with Writer(path, version=9, storage_plugin=StoragePlugin.SQLITE3 if sqlite else StoragePlugin.MCAP) as w:
         conns = {t: w.add_connection(t, types[t], typestore=ts) for t in rates}
         for ti, topic, i in events:
@@ -132,6 +163,8 @@ def write_rig_bag(path: Path, *, cameras: dict[str, tuple[int, int, int]] | None
                 msg = m.joint_state(t_ns, arm_names, q)
             elif topic == "/franka_gripper/joint_states":
                 msg = m.joint_state(t_ns, fingers, [width / 2] * 2)
+            elif topic.startswith("/other/"):
+                msg = default_message(ts, types[topic])
             elif topic.endswith("depth/image_raw"):
                 msg = _depth_image(ts, t_ns)
             elif topic in raw:

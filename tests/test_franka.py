@@ -430,3 +430,24 @@ def test_skip_bad_converts_the_good_logs_and_reports_every_bad_one(tmp_path, cap
     report = json.loads(sorted((tmp_path / "s" / ".reports").glob("convert-franka-*.json"))[-1].read_text())
     assert [Path(b["log"]).name for b in report["bad_logs"]] == ["junk.mcap", "six"]
     assert DatasetReader(tmp_path / "s" / NAME).num_episodes == 1
+
+
+@pytest.mark.parametrize("sqlite", [False, True])
+def test_a_bag_with_every_common_message_type_converts_and_lists_its_image_topics(tmp_path, sqlite):
+    from franka_helpers import common_types, write_rig_bag
+
+    from converters.franka.sources import open_log
+    from teleop.mcap_out import typestore
+
+    extra = common_types(typestore())
+    assert len(extra) > 100
+    bag = tmp_path / "many"
+    write_rig_bag(bag, cameras={"/cam_wrist/image/compressed": (200, 200, 40)}, extra_types=extra, sqlite=sqlite)
+    log = open_log(bag, lambda topic, msgtype: False)
+    assert len(log.topics) == len(extra) + 3
+    assert all(log.topics["/other/" + n.replace("/msg/", "/")].count == 2 for n in extra)
+    (tmp_path / "map.yaml").write_text("cameras: {wrist: /cam_wrist/image/compressed}\n")
+    report = run_franka(bag, tmp_path / "s", FrankaOptions(topics=tmp_path / "map.yaml", progress=False, cache=False))
+    assert report["logs"][0]["unmapped_image_topics"] == {"/other/sensor_msgs/CompressedImage": "sensor_msgs/msg/CompressedImage",
+                                                          "/other/sensor_msgs/Image": "sensor_msgs/msg/Image"}
+    assert DatasetReader(tmp_path / "s" / NAME).num_frames == report["logs"][0]["frames"] > 30
