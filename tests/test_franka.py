@@ -451,3 +451,20 @@ def test_a_bag_with_every_common_message_type_converts_and_lists_its_image_topic
     assert report["logs"][0]["unmapped_image_topics"] == {"/other/sensor_msgs/CompressedImage": "sensor_msgs/msg/CompressedImage",
                                                           "/other/sensor_msgs/Image": "sensor_msgs/msg/Image"}
     assert DatasetReader(tmp_path / "s" / NAME).num_frames == report["logs"][0]["frames"] > 30
+
+
+def test_auto_view_names_for_realsense_and_usb_cam_topics():
+    from converters.franka.cameras import auto_views, colour_cameras
+
+    images = ["/camera/camera/color/image_raw", "/camera/camera/color/image_raw/compressed",
+              "/camera/camera/depth/image_rect_raw", "/camera/camera/aligned_depth_to_color/image_raw",
+              "/camera/camera/infra1/image_rect_raw", "/wrist_cam/image_raw/compressed", "/cam_left/image_raw/compressed",
+              "/usb_cam_extra/image_raw"]
+    cams = colour_cameras(images)
+    assert cams == ["/camera/camera/color/image_raw/compressed", "/wrist_cam/image_raw/compressed",
+                    "/cam_left/image_raw/compressed", "/usb_cam_extra/image_raw"]
+    assert auto_views(cams) == {"primary": "/camera/camera/color/image_raw/compressed",
+                                "secondary": "/cam_left/image_raw/compressed", "wrist": "/wrist_cam/image_raw/compressed",
+                                "extra": "/usb_cam_extra/image_raw"}
+    assert auto_views(["/cam_left/image", "/cam_right/image"]) == {"primary": "/cam_right/image",
+                                                                     "secondary": "/cam_left/image"}

@@ -6,7 +6,8 @@ RawImage) is either mapped to a view or listed as unmapped. Auto naming reads th
 wrist/hand/gripper -> `wrist`, top/overhead -> `top`; of the rest, one named right/front/main
 (else the first by name) -> `primary`, left/side (else the next) -> `secondary`, and any
 further camera keeps a descriptive name from its topic (`/cam_extra/image` -> `extra`).
-Depth streams are never views.
+Depth and infrared streams (realsense2_camera's `depth/`, `infra1/`, ...) are never auto views;
+they are listed as unmapped, as is the raw twin `T` of a camera recorded as `T/compressed` too.
 """
 
 from __future__ import annotations
@@ -76,10 +77,20 @@ def auto_views(topics: list[str]) -> dict[str, str]:
             views[role] = topic
         else:
             rest.append(topic)
-    rest.sort(key=lambda t: (0 if set(_words(t)) & PRIMARY_WORDS else 1 if set(_words(t)) & SECONDARY_WORDS else 2, t))
-    for view, topic in zip(("primary", "secondary"), rest):
-        views[view] = topic
-    for topic in rest[2:]:
+    def take(*preferences) -> str | None:
+        for prefer in preferences:
+            topic = next((t for t in rest if prefer(set(_words(t)))), None)
+            if topic is not None:
+                rest.remove(topic)
+                return topic
+        return None
+
+    anything = lambda words: True  # noqa: E731
+    for view, topic in (("primary", take(lambda w: w & PRIMARY_WORDS, lambda w: not w & SECONDARY_WORDS, anything)),
+                        ("secondary", take(lambda w: w & SECONDARY_WORDS, anything))):
+        if topic is not None:
+            views[view] = topic
+    for topic in rest:
         name, k = descriptive_name(topic), 2
         while name in views:
             name, k = f"{descriptive_name(topic)}_{k}", k + 1
@@ -88,8 +99,12 @@ def auto_views(topics: list[str]) -> dict[str, str]:
     return {v: views[v] for v in sorted(views, key=lambda v: (order.index(v) if v in order else len(order), v))}
 
 
-def is_depth(topic: str) -> bool:
-    return "depth" in topic.lower()
+AUXILIARY_PREFIXES = ("depth", "infra", "disparity", "confidence", "compresseddepth")  # realsense2_camera's non-colour streams
+
+
+def is_auxiliary(topic: str) -> bool:
+    """Depth, infrared and similar streams: image topics, never colour views."""
+    return any(w.startswith(AUXILIARY_PREFIXES) or w == "ir" for w in _words(topic))
 
 
 @dataclass
@@ -98,8 +113,15 @@ class CameraPlan:
     unmapped: dict[str, str] = field(default_factory=dict)  # image topic -> its type, in no view
 
 
+def colour_cameras(images: list[str]) -> list[str]:
+    """One topic per colour camera: no auxiliary streams, and of a camera recorded both raw and
+    through image_transport's compressed plugin (`T` and `T/compressed`), the compressed one."""
+    have = set(images)
+    return [t for t in images if not is_auxiliary(t) and f"{t}/compressed" not in have]
+
+
 def snippet(image_topics: list[str]) -> str:
-    pairs = ", ".join(f"{v}: {t}" for v, t in auto_views([t for t in image_topics if not is_depth(t)]).items())
+    pairs = ", ".join(f"{v}: {t}" for v, t in auto_views(colour_cameras(image_topics)).items())
     return f"cameras: {{{pairs}}}"
 
 
@@ -111,11 +133,11 @@ def plan_cameras(where: str, types: dict[str, str], cameras: dict[str, tuple[str
     if mode == "none":
         return CameraPlan({}, {t: types[t] for t in images})
     if mode == "auto":
-        views = auto_views([t for t in images if not is_depth(t)])
+        views = auto_views(colour_cameras(images))
     else:
         views = {v: next(t for t in cands if t in types) for v, cands in cameras.items() if any(t in types for t in cands)}
         unmatched = [v for v in cameras if v not in views]
-        stray = [t for t in images if t not in views.values() and not is_depth(t)]
+        stray = [t for t in colour_cameras(images) if t not in views.values()]
         if unmatched and (explicit or stray):  # a default view may be absent when nothing is left unmapped
             found = ", ".join(f"{t} ({types[t]})" for t in images) or "none"
             raise LolaDataError(
