@@ -181,6 +181,8 @@ def test_cli_on_real_files_one_line_no_traceback_no_staging(rel, tmp_path, capsy
                  "--out", str(store), "--skip-bad", "--no-cache"]) == 1
     err = [x for x in capsys.readouterr().err.splitlines() if x.startswith("lola-data: error")]
     assert len(err) == 1 and "Traceback" not in err[0]
+    if rel == "empty_dir":
+        assert err[0].endswith("empty_dir: no .mcap file or rosbag2 folder (metadata.yaml) or .db3 file here")
     assert not (store / "franka_teleop").exists() and not (store / ".staging").exists()
 
 

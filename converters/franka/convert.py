@@ -79,7 +79,7 @@ def find_logs(src: Path) -> list[Path]:
         logs = sorted(p for p in src.iterdir() if _is_log(p))
         if logs:
             return logs
-    raise LogError(f"{src}: no .mcap/.db3 file or rosbag2 folder (metadata.yaml) here")
+    raise LogError(f"{src}: no .mcap file or rosbag2 folder (metadata.yaml) or .db3 file here")
 
 
 def _poses(streams: dict[str, Stream], run: Run) -> tuple[np.ndarray, np.ndarray]:
