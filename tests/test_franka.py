@@ -468,3 +468,17 @@ def test_auto_view_names_for_realsense_and_usb_cam_topics():
                                 "extra": "/usb_cam_extra/image_raw"}
     assert auto_views(["/cam_left/image", "/cam_right/image"]) == {"primary": "/cam_right/image",
                                                                      "secondary": "/cam_left/image"}
+
+
+def test_a_camera_whose_frames_never_decode_writes_nothing_and_says_so(tmp_path, capsys):
+    from franka_helpers import write_rig_bag
+
+    bag = tmp_path / "dead_camera"
+    write_rig_bag(bag, cameras={"/cam_wrist/image/compressed": (1, 2, 3)}, garbage={"/cam_wrist/image/compressed": range(60)})
+    assert main(["convert", "franka", str(bag), "--out", str(tmp_path / "s"), "--cameras", "auto"]) == 1
+    err = _lines(capsys)
+    # frames at 0, 0.05, ..., 1.95 s (the arm's span); camera messages 0..58 (up to 1.933 s) are tried, 59 is after
+    assert "lola-data: warning: dead_camera: camera wrist: 59 frame(s) did not decode (treated as missing)" in err
+    assert err[-1] == (f"lola-data: error: {bag}: no frame has every stream fresh (dropped: camera:wrist missing 40); "
+                       "nothing written")
+    assert not (tmp_path / "s" / NAME).exists()

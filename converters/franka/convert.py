@@ -185,20 +185,25 @@ def convert_log(path: Path, topics: TopicMap, opt: FrankaOptions, writer_for) ->
     ep = read_episode(path, topics, opt.cameras)
     chk = check_frames(ep, topics, opt.fps)
     used = {role: s.topic for role, s in ep.streams.items()}
-    writer: DatasetWriter = writer_for({v: chk.shapes[v] for v in ep.cameras.views if v in chk.shapes}, used)
+    res, start = chk.res, int(ep.streams[topics.reference].times.min())
+    result = {"log": str(path), "cameras": dict(ep.cameras.views), "unmapped_image_topics": dict(ep.cameras.unmapped),
+              "undecodable_frames": chk.undecodable, "topics": used, "grid_frames": res.grid_frames,
+              "dropped": dict(res.dropped), "clock_jumps": res.clock_jumps, "runs": len(res.runs),
+              "runs_too_short": sum(len(r.times) < 2 for r in res.runs), "episodes_written": 0,
+              "frames": int(sum(max(0, len(r.times) - 1) for r in res.runs)), "warnings": _warnings(ep, chk),
+              "teleop_timing": json.loads(ep.metadata["timing"]) if "timing" in ep.metadata else None}
+    if not result["frames"]:  # nothing to write: the dataset's schema is not this log's to fix
+        result["warnings"].append(f"{path.name}: no frame has every stream fresh; nothing written")
+        return result
+    writer: DatasetWriter = writer_for({v: chk.shapes[v] for v in ep.cameras.views}, used)  # frames: all decoded
     have = sorted(k.rsplit(".", 1)[-1] for k in writer.schema.features.video_keys)
     if sorted(chk.shapes) != have:
-        raise LogError(f"{path}: cameras {', '.join(sorted(chk.shapes)) or 'none'} with frames; the dataset has "
+        raise LogError(f"{path}: cameras {', '.join(sorted(chk.shapes)) or 'none'}; the dataset has "
                        f"{', '.join(have) or 'none'} (from its first log)")
-    res, start = chk.res, int(ep.streams[topics.reference].times.min())
     default = opt.instruction or path.stem.replace("_", " ")
-    written, too_short = 0, 0
     for k, run in enumerate(res.runs):
         key = f"{path.stem}/run-{k:03d}"
-        if len(run.times) < 2:
-            too_short += 1
-            continue
-        if writer.done(key):
+        if len(run.times) < 2 or writer.done(key):
             continue
         tasks = frame_tasks(ep, run, start, default)[:-1]
         meta = {"log": str(path), "instruction": ep.metadata.get("instruction") or default,
@@ -207,19 +212,17 @@ def convert_log(path: Path, topics: TopicMap, opt: FrankaOptions, writer_for) ->
                 "start_s": round((int(run.times[0]) - start) / 1e9, 6)}
         sidecar.stage_meta(writer.store, NAME, key, meta)
         writer.add_episode(key, run_columns(chk.streams, run, have), tasks)
-        written += 1
-    warnings = list(ep.warnings)
+        result["episodes_written"] += 1
+    return result
+
+
+def _warnings(ep: Episode, chk: Checked) -> list[str]:
+    out = list(ep.warnings)
     if ep.cameras.unmapped:
-        warnings.append(f"{path.name}: image topics in no camera view: "
-                        + ", ".join(f"{t} ({ty})" for t, ty in ep.cameras.unmapped.items()))
-    warnings += [f"{path.name}: camera {v}: {n} frame(s) did not decode (treated as missing)"
-                 for v, n in chk.undecodable.items()]
-    return {"log": str(path), "cameras": dict(ep.cameras.views), "unmapped_image_topics": dict(ep.cameras.unmapped),
-            "undecodable_frames": chk.undecodable, "topics": used, "grid_frames": res.grid_frames,
-            "dropped": dict(res.dropped), "clock_jumps": res.clock_jumps, "runs": len(res.runs),
-            "runs_too_short": too_short, "episodes_written": written,
-            "frames": int(sum(max(0, len(r.times) - 1) for r in res.runs)), "warnings": warnings,
-            "teleop_timing": json.loads(ep.metadata["timing"]) if "timing" in ep.metadata else None}
+        out.append(f"{ep.path.name}: image topics in no camera view: "
+                   + ", ".join(f"{t} ({ty})" for t, ty in ep.cameras.unmapped.items()))
+    return out + [f"{ep.path.name}: camera {v}: {n} frame(s) did not decode (treated as missing)"
+                  for v, n in chk.undecodable.items()]
 
 
 def run_franka(src: str | Path, store: str | Path, opt: FrankaOptions) -> dict:
@@ -252,6 +255,10 @@ def run_franka(src: str | Path, store: str | Path, opt: FrankaOptions) -> dict:
                 tqdm.write(f"lola-data: warning: {w}", file=sys.stderr)
     if not results:
         raise LogError(f"{src}: none of {len(logs)} log(s) converted; the report lists why")
+    if not any(r["frames"] for r in results):
+        drops = {k: v for r in results for k, v in r["dropped"].items()}
+        raise LogError(f"{src}: no frame has every stream fresh (dropped: "
+                       f"{', '.join(f'{k} {v}' for k, v in sorted(drops.items())) or 'none'}); nothing written")
     sidecar.merge_meta(store, NAME, META_FILE)
     if opt.cache and (store / NAME / store_layout.INFO_PATH).exists():
         build_store_cache(store, [NAME], progress=opt.progress)

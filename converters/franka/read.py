@@ -127,13 +127,18 @@ def read_episode(path: Path, topics: TopicMap, camera_mode: str = "map",
     cams = {f"camera:{v}": t for v, t in plan.views.items()}
     _check_types(path, cams, types)
     chosen.update(cams)
-    for role in required:
-        if not log.topics[chosen[role]].count:
-            raise LogError(f"{path}: topic {chosen[role]} ({role}) holds no messages")
+    warnings = list(log.warnings)
+    for role, topic in list(chosen.items()):
+        if log.topics[topic].count:
+            continue
+        if role in required or role.startswith("camera:"):
+            raise LogError(f"{path}: topic {topic} ({role}) holds no messages")
+        del chosen[role]  # an optional stream: the pose comes from FK of the joints instead
+        warnings.append(f"{path.name}: topic {topic} ({role}) holds no messages; not used")
     by_topic: dict[str, list[str]] = {}
     for role, topic in chosen.items():
         by_topic.setdefault(topic, []).append(role)
     streams: dict[str, Stream] = {}
     for topic, rs in by_topic.items():
         streams.update(_decode_topic(log, topic, rs, topics))
-    return Episode(path, streams, log.metadata, log.warnings, types, plan)
+    return Episode(path, streams, log.metadata, warnings, types, plan)
