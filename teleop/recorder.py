@@ -108,8 +108,9 @@ def record(robot: Robot, source: JoySource, out: str | Path, instruction: str, *
                         m.compressed_image(stamp, jpeg.tobytes(), cam), stamp)
             frames += 1
             continue
-        ran[kind].append(time.perf_counter() - wall0 if realtime else robot.read_state().stamp_ns / 1e9)
+        clock = time.perf_counter() - wall0 if realtime else robot.read_state().stamp_ns / 1e9
         if kind == "record":
+            ran["record"].append(clock)
             s = robot.read_state()
             w.write("/franka/joint_states", "sensor_msgs/msg/JointState", m.joint_state(stamp, ARM_NAMES, s.joints),
                     stamp)
@@ -122,6 +123,7 @@ def record(robot: Robot, source: JoySource, out: str | Path, instruction: str, *
         raw = source.read(t)
         if raw is None:
             break
+        ran["control"].append(clock)
         axes, buttons = raw
         began = time.perf_counter()
         cmd = mapper.step(axes, buttons, 1 / rates.control)

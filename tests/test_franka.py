@@ -53,6 +53,7 @@ def test_round_trip_state_actions_cameras_and_subtasks(recorded):
         n = len(joints) - 1  # the recorder's 20 Hz ticks are the frames; the last has no next frame
         cols = r.frames(e, columns=["observation.state", "action", "task_index"])
         assert r.episode(e).length == n == info[e]["record_steps"] - 1
+        assert info[e]["timing"]["control"]["iterations"] == info[e]["control_steps"]  # the script ran out first
         assert np.allclose(cols["observation.state"][:, :7], joints[:n], atol=1e-6)
         assert np.allclose(cols["observation.state"][:, 7], width[:n], atol=1e-6)
         assert np.allclose(cols["observation.state"][:, 8:11], pos[:n], atol=1e-6)

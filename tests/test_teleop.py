@@ -153,7 +153,8 @@ def test_control_loop_at_50hz_records_proprio_at_20hz_with_timing(tmp_path):
     timing = json.loads(meta["timing"]["timing"])
     assert timing == r["timing"] and timing["clock"] == "robot"
     assert timing["control"]["achieved_hz"] == 50.0 and timing["record"]["achieved_hz"] == 20.0
-    assert timing["control"]["iterations"] == 100 and timing["control_step_compute"]["max_ms"] > 0
+    assert timing["control"]["iterations"] == 100 and timing["record"]["iterations"] == 40
+    assert timing["control_step_compute"]["max_ms"] > 0
     assert meta["episode"]["control_rate_hz"] == "50.0" and meta["episode"]["proprio_rate_hz"] == "20.0"
     with pytest.raises(LolaDataError, match="control rate 60.0 Hz: must be above 0 and at most 50 Hz"):
         record(SimFranka(), ScriptedInput(steps=steps), tmp_path / "x.mcap", "go", rates=Rates(control=60.0))
