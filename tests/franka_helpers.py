@@ -124,12 +124,13 @@ def default_message(ts, name: str):
 def write_rig_bag(path: Path, *, cameras: dict[str, tuple[int, int, int]] | None = None,
                   raw: dict[str, str] | None = None, garbage: dict[str, range] | None = None, merged: bool = False,
                   arm_names: list[str] | None = None, depth: bool = False, seconds: float = 2.0,
-                  sqlite: bool = False, extra_types: list[str] = ()) -> None:
+                  sqlite: bool = False, extra_types: list[str] = (), compression: str | None = None) -> None:
     """A franka_ros2-style rosbag2 bag written by rosbags: arm at 100 Hz (or one merged
     /joint_states at 30 Hz carrying arm and fingers, in shuffled order), the gripper at 15 Hz,
     cameras at 30 Hz (flat-colour JPEGs; `raw` topics as sensor_msgs/Image in the given
     encoding; `garbage` message indices carry bytes that are no image); `extra_types`: a topic
-    `/other/<pkg>/<Type>` per type with 2 zero-valued messages."""
+    `/other/<pkg>/<Type>` per type with 2 zero-valued messages; `compression`: rosbag2's zstd
+    compression mode, `file` or `message`."""
     from rosbags.rosbag2 import StoragePlugin, Writer
 
     ts = m.typestore()
@@ -149,7 +150,12 @@ def write_rig_bag(path: Path, *, cameras: dict[str, tuple[int, int, int]] | None
         topic = "/other/" + name.replace("/msg/", "/")
         types[topic], rates[topic] = name, 2 / seconds
     events = sorted((i / hz, topic, i) for topic, hz in rates.items() for i in range(int(round(seconds * hz))))
-    with Writer(path, version=9, storage_plugin=StoragePlugin.SQLITE3 if sqlite else StoragePlugin.MCAP) as w:
+    w = Writer(path, version=9, storage_plugin=StoragePlugin.SQLITE3 if sqlite else StoragePlugin.MCAP)
+    if compression:
+        from rosbags.rosbag2 import CompressionFormat, CompressionMode
+
+        w.set_compression(CompressionMode[compression.upper()], CompressionFormat.ZSTD)
+    with w:
         conns = {t: w.add_connection(t, types[t], typestore=ts) for t in rates}
         for ti, topic, i in events:
             t_ns = start + int(round(ti * 1e9))

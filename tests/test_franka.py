@@ -483,3 +483,18 @@ def test_a_camera_whose_frames_never_decode_writes_nothing_and_says_so(tmp_path,
     assert err[-1] == (f"lola-data: error: {bag}: no frame has every stream fresh (dropped: camera:wrist missing 40); "
                        "nothing written")
     assert not (tmp_path / "s" / NAME).exists()
+
+
+@pytest.mark.parametrize("sqlite,compression", [(False, "file"), (True, "message"), (False, "message")])
+def test_zstd_compressed_rosbag2_bags_convert(tmp_path, sqlite, compression):
+    from franka_helpers import write_rig_bag
+
+    bag = tmp_path / "zstd"
+    write_rig_bag(bag, cameras={"/cam_wrist/image/compressed": (200, 200, 40)}, sqlite=sqlite, compression=compression)
+    meta = (bag / "metadata.yaml").read_text()
+    assert f"compression_mode: {compression}" in meta.lower() and "compression_format: zstd" in meta
+    report = run_franka(bag, tmp_path / "s", FrankaOptions(progress=False, cameras="auto", cache=False))
+    r = DatasetReader(tmp_path / "s" / NAME)
+    assert r.num_frames == report["logs"][0]["frames"] == 39 and not report["logs"][0]["dropped"]
+    img = r.video_frames(0, "observation.images.wrist", [5])[0]
+    assert np.abs(img.reshape(-1, 3).mean(0) - (200, 200, 40)).max() < 12

@@ -7,7 +7,9 @@ folder (metadata.yaml + mcap or sqlite3 storage files).
 - sqlite3: rosbags' reader on the bare .db3 file, with a default ROS 2 typestore for bags that
   embed no message definitions (every rosbag2 before Iron).
 - rosbag2 folders: the storage files metadata.yaml lists, each read as above, in order; the
-  metadata's per-topic counts must equal what the files hold. rosbags' folder reader is not
+  metadata's per-topic counts must equal what the files hold. zstd compression (rosbag2's
+  `--compression-mode file|message`) is undone: whole files into a temporary folder, or each
+  message's bytes. rosbags' folder reader is not
   used: it yields zero messages for some folders whose files it reads fully, and a service-event
   schema anywhere in an MCAP folder stops it from opening.
 
@@ -19,6 +21,8 @@ events, unknown types) are never parsed.
 from __future__ import annotations
 
 import json
+import shutil
+import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
@@ -170,10 +174,39 @@ def _bag_info(folder: Path) -> dict:
         info = doc["rosbag2_bagfile_information"]
     except (OSError, yaml.YAMLError, KeyError, TypeError) as exc:
         raise LogError(f"{folder / 'metadata.yaml'}: not a rosbag2 metadata file ({type(exc).__name__})") from exc
-    if info.get("compression_mode"):
-        raise LogError(f"{folder}: compressed rosbag2 ({info.get('compression_format')}, mode "
-                       f"{info['compression_mode']}); decompress it first (`ros2 bag convert`)")
+    mode = str(info.get("compression_mode") or "").lower()
+    if mode not in ("", "none", "file", "message") or (mode in ("file", "message")
+                                                        and info.get("compression_format") != "zstd"):
+        raise LogError(f"{folder}: rosbag2 compression {info.get('compression_format')!r} in mode {mode!r} is not "
+                       "read (read: zstd, file or message mode)")
     return info
+
+
+def _zstd():
+    try:
+        from compression import zstd  # Python 3.14+
+    except ImportError:
+        from backports import zstd  # what rosbags itself writes compressed bags with
+    return zstd
+
+
+def _unzstd_file(path: Path, into: Path) -> Path:
+    out = into / path.name.removesuffix(".zstd")
+    try:
+        with _zstd().open(path, "rb") as src, open(out, "wb") as dst:
+            shutil.copyfileobj(src, dst, 1 << 20)
+    except Exception as exc:  # the decompressor raises its own error types for damaged frames
+        raise LogError(f"{path}: not a readable zstd file ({type(exc).__name__}: {exc})") from exc
+    return out
+
+
+def _unzstd_messages(folder: Path, messages: dict[str, list]) -> None:
+    zstd = _zstd()
+    for topic, msgs in messages.items():
+        try:
+            msgs[:] = [(p, t, zstd.decompress(d)) for p, t, d in msgs]
+        except Exception as exc:  # the decompressor raises its own error types for damaged frames
+            raise LogError(f"{folder}: topic {topic}: a message is not a readable zstd frame ({exc})") from exc
 
 
 def _storage_files(folder: Path, info: dict) -> list[Path]:
@@ -185,6 +218,18 @@ def _storage_files(folder: Path, info: dict) -> list[Path]:
             raise LogError(f"{folder}: metadata.yaml lists {name}, which is not there")
         files.append(p)
     return files or sorted(p for p in folder.iterdir() if p.suffix in (".mcap", ".db3"))
+
+
+def _merge(out: LogContents, part: LogContents, position: int) -> int:
+    """Append one storage file's contents; the file position the next one starts at."""
+    out.metadata.update(part.metadata)
+    out.warnings += part.warnings
+    for name, t in part.topics.items():
+        have = out.topics.setdefault(name, Topic(name, t.msgtype, t.encoding, decoder=t.decoder))
+        have.count += t.count
+    for name, msgs in part.messages.items():
+        out.messages.setdefault(name, []).extend(msgs)
+    return position + sum(t.count for t in part.topics.values())
 
 
 def read_rosbag2(folder: Path, want: Want) -> LogContents:
@@ -206,17 +251,14 @@ def read_rosbag2(folder: Path, want: Want) -> LogContents:
     files = _storage_files(folder, info)
     if not files:
         raise LogError(f"{folder}: no storage files (.mcap or .db3) in the rosbag2 folder")
+    mode = str(info.get("compression_mode") or "").lower()
     position = 0
-    for f in files:
-        part = readers[storage](f, want_declared, position)
-        position += sum(t.count for t in part.topics.values())
-        out.metadata.update(part.metadata)
-        out.warnings += part.warnings
-        for name, t in part.topics.items():
-            have = out.topics.setdefault(name, Topic(name, t.msgtype, t.encoding, decoder=t.decoder))
-            have.count += t.count
-        for name, msgs in part.messages.items():
-            out.messages.setdefault(name, []).extend(msgs)
+    with tempfile.TemporaryDirectory(prefix="lola-rosbag2-") as tmp:
+        for f in files:
+            part = readers[storage](_unzstd_file(f, Path(tmp)) if mode == "file" else f, want_declared, position)
+            if mode == "message":
+                _unzstd_messages(folder, part.messages)
+            position = _merge(out, part, position)
     for name, (msgtype, fmt, count) in declared.items():
         t = out.topics.setdefault(name, Topic(name, msgtype, fmt))
         t.msgtype, t.expected = msgtype or t.msgtype, count
