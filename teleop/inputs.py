@@ -68,8 +68,7 @@ class ReplayInput:
         from converters.franka.read import read_episode
         from converters.franka.topics import TopicMap
 
-        joy_only = TopicMap(arm=(), gripper=(), pose=(), cameras={})
-        ep = read_episode(Path(path), joy_only, camera_mode="none", required=("joy",))
+        ep = read_episode(Path(path), TopicMap(cameras={}), camera_mode="none", required=("joy",), optional=())
         stream = ep.streams["joy"]
         self.profile = ep.metadata.get("controller_profile", profile)
         self.times = (stream.times - stream.times[0]) / 1e9

@@ -192,3 +192,20 @@ def test_conformance_file_on_the_cli(tmp_path, capsys):
     err = [x for x in capsys.readouterr().err.splitlines() if x.startswith("lola-data")]
     assert len(err) == 1 and err[0].startswith(f"lola-data: error: {path}: missing topics for arm")
     assert not (tmp_path / "s" / ".staging").exists()
+
+
+def test_mcap_statistics_that_disagree_with_the_messages_are_an_error(tmp_path):
+    """An MCAP whose Statistics record counts more than it holds (a writer's bookkeeping bug)."""
+    from mcap.writer import Writer
+
+    path = tmp_path / "lying.mcap"
+    with open(path, "wb") as f:
+        w = Writer(f)
+        w.start()
+        ch = w.register_channel("/a", "json", w.register_schema("A", "jsonschema", b"{}"))
+        for k in range(3):
+            w.add_message(ch, log_time=k, publish_time=k, data=b"{}")
+        w._Writer__statistics.channel_message_counts[ch] = 5  # the writer's own record, miscounted
+        w.finish()
+    with pytest.raises(LolaDataError, match=r"lying.mcap: topic /a: the file's statistics count 5 messages, 3 were read"):
+        open_log(path, ALL)

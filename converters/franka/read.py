@@ -110,9 +110,10 @@ def _check_types(path: Path, chosen: dict[str, str], types: dict[str, str]) -> N
                            f"takes {' or '.join(R.ROLE_TYPES[R.role_kind(role)])}")
 
 
-def read_episode(path: Path, topics: TopicMap, camera_mode: str = "map",
-                 required: tuple[str, ...] = ("arm", "gripper")) -> Episode:
-    roles = topics.roles()
+def read_episode(path: Path, topics: TopicMap, camera_mode: str = "map", required: tuple[str, ...] = ("arm", "gripper"),
+                 optional: tuple[str, ...] = ("pose",)) -> Episode:
+    """The streams of the `required` roles, the `optional` ones the log has, and the cameras."""
+    roles = {r: c for r, c in topics.roles().items() if r in required or r in optional}
     candidates = {t for cands in roles.values() for t in cands} | {t for c in topics.cameras.values() for t in c}
     log = open_log(path, lambda topic, msgtype: topic in candidates or (camera_mode == "auto" and R.is_image_type(msgtype)))
     types = {name: t.msgtype for name, t in log.topics.items()}

@@ -116,9 +116,10 @@ def read_mcap(path: Path, want: Want, position0: int = 0) -> LogContents:
                         f"({type(exc).__name__}); converting what precedes it")
     topics: dict[str, Topic] = {}
     messages: dict[str, list] = {}
+    per_channel = stats is not None and bool(stats.channel_message_counts or not stats.message_count)
     for cid, ch in channels.items():
         schema = schemas.get(ch.schema_id)
-        expected = stats.channel_message_counts.get(cid, 0) if stats is not None else None
+        expected = stats.channel_message_counts.get(cid, 0) if per_channel else None
         t = topics.get(ch.topic)
         if t is None:  # one topic may span several channels (a republished schema)
             t = topics[ch.topic] = Topic(ch.topic, schema.name if schema else "", ch.message_encoding,
@@ -133,6 +134,8 @@ def read_mcap(path: Path, want: Want, position0: int = 0) -> LogContents:
             if t.expected is not None and t.expected != t.count:
                 raise LogError(f"{path}: topic {t.name}: the file's statistics count {t.expected} messages, "
                                f"{t.count} were read")
+        if stats is not None and not per_channel and stats.message_count != position:  # totals only
+            raise LogError(f"{path}: the file's statistics count {stats.message_count} messages, {position} were read")
     for msgs in messages.values():
         msgs.sort(key=lambda m: m[0])
     return LogContents(path, topics, messages, metadata, warnings)
