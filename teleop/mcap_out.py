@@ -4,6 +4,7 @@ definitions from rosbags' typestore, the container (chunks, indexes, metadata re
 
 from __future__ import annotations
 
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -36,6 +37,7 @@ class Ros2Mcap:
         self.schemas: dict[str, int] = {}
         self.channels: dict[str, tuple[int, str]] = {}
         self.seq: dict[str, int] = {}
+        self.lock = threading.Lock()
 
     def _channel(self, topic: str, msgtype: str) -> int:
         if topic not in self.channels:
@@ -46,12 +48,18 @@ class Ros2Mcap:
                                                             schema_id=self.schemas[msgtype]), msgtype)
         return self.channels[topic][0]
 
+    def register(self, topic: str, msgtype: str) -> None:
+        """The channel (and its schema) ahead of its first message."""
+        with self.lock:
+            self._channel(topic, msgtype)
+
     def write(self, topic: str, msgtype: str, msg, log_time_ns: int) -> None:
-        cid = self._channel(topic, msgtype)
         data = typestore().serialize_cdr(msg, msgtype)
-        self.seq[topic] = self.seq.get(topic, 0) + 1
-        self.w.add_message(channel_id=cid, log_time=log_time_ns, data=bytes(data), publish_time=log_time_ns,
-                           sequence=self.seq[topic])
+        with self.lock:  # the recorder's camera thread writes too
+            cid = self._channel(topic, msgtype)
+            self.seq[topic] = self.seq.get(topic, 0) + 1
+            self.w.add_message(channel_id=cid, log_time=log_time_ns, data=bytes(data), publish_time=log_time_ns,
+                               sequence=self.seq[topic])
 
     def metadata(self, name: str, data: dict[str, str]) -> None:
         self.w.add_metadata(name, {k: str(v) for k, v in data.items()})

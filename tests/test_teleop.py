@@ -170,3 +170,20 @@ def test_loop_stats_from_iteration_times():
     assert loop_stats([1.0], 50.0)["achieved_hz"] is None
     c = compute_stats([0.001, 0.003, 0.025], 0.02)
     assert c["overruns"] == 1 and c["max_ms"] == 25.0 and c["p50_ms"] == 3.0
+
+
+def test_realtime_recording_runs_the_cameras_on_their_own_thread(tmp_path):
+    """Structure only (no timing asserted): the wall clock, every control step, camera frames
+    written by the camera thread into a readable file."""
+    from rosbags.highlevel import AnyReader
+
+    from teleop.inputs import ScriptedInput
+    from teleop.recorder import record
+
+    out = tmp_path / "rt.mcap"
+    r = record(SimFranka(height=48, width=64), ScriptedInput(steps=[{"seconds": 0.5, "left_y": 0.5}]), out, "go",
+               seconds=0.5, start_ns=10**18, realtime=True)
+    assert r["timing"]["clock"] == "wall" and r["control_steps"] == r["timing"]["control"]["iterations"] == 25
+    with AnyReader([out]) as reader:
+        cams = [t for c, t, _ in reader.messages() if c.topic == "/cameras/top/image_raw/compressed"]
+    assert len(cams) == r["camera_frames"] > 0 and all(10**18 <= t < 10**18 + 2 * 10**9 for t in cams)
