@@ -498,3 +498,46 @@ def test_zstd_compressed_rosbag2_bags_convert(tmp_path, sqlite, compression):
     assert r.num_frames == report["logs"][0]["frames"] == 39 and not report["logs"][0]["dropped"]
     img = r.video_frames(0, "observation.images.wrist", [5])[0]
     assert np.abs(img.reshape(-1, 3).mean(0) - (200, 200, 40)).max() < 12
+
+
+def test_an_old_sqlite3_bag_reads_with_the_default_typestore_and_names_a_custom_type_it_lacks(tmp_path, capsys):
+    """rosbag2 before Iron stores no message definitions: standard types decode from the default
+    ROS 2 typestore; a custom one (FrankaRobotState) is one line saying how to leave it out."""
+    import sqlite3
+
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import get_types_from_msg
+
+    from teleop import mcap_out as m
+
+    ts = m.typestore()
+    name = "franka_msgs/msg/FrankaRobotState"
+    if name not in ts.types:
+        ts.register(get_types_from_msg("std_msgs/Header header\ngeometry_msgs/PoseStamped o_t_ee\n", name))
+    bag = tmp_path / "old"
+    with Writer(bag, version=8, storage_plugin=StoragePlugin.SQLITE3) as w:
+        arm = w.add_connection("/franka/joint_states", "sensor_msgs/msg/JointState", typestore=ts)
+        grip = w.add_connection("/franka_gripper/joint_states", "sensor_msgs/msg/JointState", typestore=ts)
+        rs = w.add_connection("/franka_robot_state_broadcaster/robot_state", name, typestore=ts)
+        for k in range(10):
+            t = 10**18 + k * 50_000_000
+            q = kin.Q_READY + 0.01 * k
+            tcp = kin.fk(q)
+            w.write(arm, t, ts.serialize_cdr(m.joint_state(t, [f"fr3_joint{j}" for j in range(1, 8)], q),
+                                             "sensor_msgs/msg/JointState"))
+            w.write(grip, t, ts.serialize_cdr(m.joint_state(t, ["fr3_finger_joint1", "fr3_finger_joint2"], [0.01] * 2),
+                                              "sensor_msgs/msg/JointState"))
+            w.write(rs, t, ts.serialize_cdr(ts.types[name](header=m.header(t), o_t_ee=m.pose_stamped(
+                t, tcp[:3, 3], kin.matrix_quat(tcp[:3, :3]))), name))
+    with sqlite3.connect(next(bag.glob("*.db3"))) as db:  # no definitions, as before Iron
+        db.execute("DELETE FROM message_definitions")
+    assert main(["convert", "franka", str(bag), "--out", str(tmp_path / "s"), "--cameras", "none"]) == 1
+    err = _lines(capsys)
+    assert len(err) == 1 and f"topic /franka_robot_state_broadcaster/robot_state: type {name} is defined neither" in err[0]
+    assert err[0].endswith("(the pose role is optional: `pose: []` in a --topics map leaves it out)")
+    (tmp_path / "map.yaml").write_text("pose: []\n")
+    assert main(["convert", "franka", str(bag), "--out", str(tmp_path / "s"), "--cameras", "none", "--no-cache",
+                 "--topics", str(tmp_path / "map.yaml")]) == 0
+    state = DatasetReader(tmp_path / "s" / NAME).frames(0, columns=["observation.state"])["observation.state"]
+    assert np.allclose(state[:, :7], kin.Q_READY + 0.01 * np.arange(9)[:, None], atol=1e-6)  # via the default typestore
+    assert np.allclose(state[:, 8:11], [kin.fk(kin.Q_READY + 0.01 * k)[:3, 3] for k in range(9)], atol=1e-6)  # FK

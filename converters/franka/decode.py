@@ -4,16 +4,19 @@ ROS 2 typestore (Humble, franka_ros2's distribution) for sqlite3 bags that embed
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 from typing import Any, Callable
 
 from lola_data.errors import LolaDataError
 
 
+@functools.cache
 def default_typestore():
-    from teleop.mcap_out import typestore
+    """ROS 2 Humble's standard types, and nothing a caller registered elsewhere."""
+    from rosbags.typesys import Stores, get_typestore
 
-    return typestore()
+    return get_typestore(Stores.ROS2_HUMBLE)
 
 
 def _full(name: str) -> str:

@@ -20,6 +20,7 @@ from converters.franka import roles as R
 from converters.franka.cameras import CameraPlan, plan_cameras
 from converters.franka.sources import LogContents, LogError, open_log
 from converters.franka.topics import TopicMap
+from lola_data.errors import LolaDataError
 
 __all__ = ["Episode", "LogError", "Stream", "read_episode"]
 
@@ -141,5 +142,11 @@ def read_episode(path: Path, topics: TopicMap, camera_mode: str = "map", require
         by_topic.setdefault(topic, []).append(role)
     streams: dict[str, Stream] = {}
     for topic, rs in by_topic.items():
-        streams.update(_decode_topic(log, topic, rs, topics))
+        try:
+            streams.update(_decode_topic(log, topic, rs, topics))
+        except LolaDataError as exc:
+            if any(r in required or r.startswith("camera:") for r in rs):
+                raise
+            raise LogError(f"{exc} (the {', '.join(rs)} role is optional: `{rs[0]}: []` in a --topics map leaves "
+                           "it out)") from exc
     return Episode(path, streams, log.metadata, warnings, types, plan)
