@@ -99,7 +99,7 @@ def _add_convert_franka(conv) -> None:
     c.add_argument("--cameras", choices=["auto", "none"],
                    help="auto: a view per image topic, named from the topic; none: a dataset without cameras "
                         "(default: the topic map's views)")
-    c.add_argument("--skip-bad", action="store_true", help="skip logs that cannot be converted, list them in the report")
+    c.add_argument("--skip-bad", action="store_true", help="skip logs that cannot convert, list them in the report")
     c.add_argument("--fps", type=int, default=20)
     c.add_argument("--instruction", help="instruction for logs without our episode metadata")
     c.add_argument("--no-cache", action="store_true", help="do not build the sampling cache afterwards")

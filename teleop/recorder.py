@@ -83,9 +83,11 @@ def _write_cameras(w: m.Ros2Mcap, robot: Robot, stamp: int) -> None:
                 m.compressed_image(stamp, jpeg.tobytes(), cam), stamp)
 
 
-TOPICS = {"/franka/joint_states": "sensor_msgs/msg/JointState", "/franka_gripper/joint_states": "sensor_msgs/msg/JointState",
-          "/franka_robot_state_broadcaster/current_pose": "geometry_msgs/msg/PoseStamped", "/joy": "sensor_msgs/msg/Joy",
-          "/teleop/command": "geometry_msgs/msg/TwistStamped", "/teleop/gripper_command": "sensor_msgs/msg/JointState",
+TOPICS = {"/franka/joint_states": "sensor_msgs/msg/JointState",
+          "/franka_gripper/joint_states": "sensor_msgs/msg/JointState",
+          "/franka_robot_state_broadcaster/current_pose": "geometry_msgs/msg/PoseStamped",
+          "/joy": "sensor_msgs/msg/Joy", "/teleop/command": "geometry_msgs/msg/TwistStamped",
+          "/teleop/gripper_command": "sensor_msgs/msg/JointState",
           **{f"/cameras/{cam}/image_raw/compressed": "sensor_msgs/msg/CompressedImage" for cam in CAMERAS}}
 
 
@@ -95,7 +97,8 @@ def _warm_up(w: m.Ros2Mcap, robot: Robot) -> None:
     s = robot.read_state()
     samples = {"sensor_msgs/msg/JointState": m.joint_state(0, ARM_NAMES, s.joints),
                "geometry_msgs/msg/PoseStamped": m.pose_stamped(0, s.ee_pose[:3, 3], kin.matrix_quat(s.ee_pose[:3, :3])),
-               "sensor_msgs/msg/Joy": m.joy(0, [0.0], [0]), "geometry_msgs/msg/TwistStamped": m.twist_stamped(0, [0] * 3, [0] * 3),
+               "sensor_msgs/msg/Joy": m.joy(0, [0.0], [0]),
+               "geometry_msgs/msg/TwistStamped": m.twist_stamped(0, [0] * 3, [0] * 3),
                "sensor_msgs/msg/CompressedImage": m.compressed_image(0, b"", "warm-up")}
     for topic, msgtype in TOPICS.items():
         w.register(topic, msgtype)

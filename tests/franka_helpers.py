@@ -184,3 +184,31 @@ def write_rig_bag(path: Path, *, cameras: dict[str, tuple[int, int, int]] | None
 
 def rig_joint_positions(seconds_at: np.ndarray, dof: int = 7) -> np.ndarray:
     return kin.Q_READY[None, :dof] + 0.05 * np.sin(seconds_at[:, None] + np.arange(dof)[None])
+
+
+def write_robot_state_bag(path: Path, *, sqlite: bool = False, pose_offset=(0.0, 0.0, 0.0)) -> None:
+    """10 ticks at 20 Hz of arm, fingers and franka_ros2's FrankaRobotState (a definition reduced
+    to the fields the converter reads: header, o_t_ee = the TCP pose + `pose_offset`)."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import get_types_from_msg
+
+    ts = m.typestore()
+    name = "franka_msgs/msg/FrankaRobotState"
+    if name not in ts.types:
+        ts.register(get_types_from_msg("std_msgs/Header header\ngeometry_msgs/PoseStamped o_t_ee\n", name))
+    js = "sensor_msgs/msg/JointState"
+    storage = StoragePlugin.SQLITE3 if sqlite else StoragePlugin.MCAP
+    with Writer(path, version=8 if sqlite else 9, storage_plugin=storage) as w:
+        arm = w.add_connection("/franka/joint_states", js, typestore=ts)
+        grip = w.add_connection("/franka_gripper/joint_states", js, typestore=ts)
+        rs = w.add_connection("/franka_robot_state_broadcaster/robot_state", name, typestore=ts)
+        for k in range(10):
+            t = 10**18 + k * 50_000_000
+            q = kin.Q_READY + 0.01 * k
+            tcp = kin.fk(q)
+            w.write(arm, t, ts.serialize_cdr(m.joint_state(t, [f"fr3_joint{j}" for j in range(1, 8)], q), js))
+            w.write(grip, t, ts.serialize_cdr(m.joint_state(t, ["fr3_finger_joint1", "fr3_finger_joint2"], [0.01] * 2),
+                                              js))
+            state = ts.types[name](header=m.header(t), o_t_ee=m.pose_stamped(t, tcp[:3, 3] + np.asarray(pose_offset),
+                                                                              kin.matrix_quat(tcp[:3, :3])))
+            w.write(rs, t, ts.serialize_cdr(state, name))

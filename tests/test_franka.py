@@ -286,30 +286,10 @@ def test_protobuf_channels_with_foxglove_cameras(tmp_path):
 def test_pose_from_the_franka_robot_state_topic(tmp_path):
     """franka_ros2's robot-state broadcaster: the EE pose is FrankaRobotState.o_t_ee (here a
     definition reduced to the fields the converter reads; the bag embeds it, as rosbag2 does)."""
-    from rosbags.rosbag2 import StoragePlugin, Writer
-    from rosbags.typesys import get_types_from_msg
+    from franka_helpers import write_robot_state_bag
 
-    from teleop import mcap_out as m
-
-    ts = m.typestore()
-    name = "franka_msgs/msg/FrankaRobotState"
-    if name not in ts.types:
-        ts.register(get_types_from_msg("std_msgs/Header header\ngeometry_msgs/PoseStamped o_t_ee\n", name))
     offset = np.array([0.0, 0.0, 0.05])  # differs from FK, so the test sees which one was used
-    with Writer(tmp_path / "bag", version=9, storage_plugin=StoragePlugin.MCAP) as w:
-        arm = w.add_connection("/franka/joint_states", "sensor_msgs/msg/JointState", typestore=ts)
-        grip = w.add_connection("/franka_gripper/joint_states", "sensor_msgs/msg/JointState", typestore=ts)
-        rs = w.add_connection("/franka_robot_state_broadcaster/robot_state", name, typestore=ts)
-        for k in range(10):
-            t = 10**18 + k * 50_000_000
-            q = kin.Q_READY + 0.01 * k
-            tcp = kin.fk(q)
-            w.write(arm, t, ts.serialize_cdr(m.joint_state(t, [f"fr3_joint{j}" for j in range(1, 8)], q),
-                                             "sensor_msgs/msg/JointState"))
-            w.write(grip, t, ts.serialize_cdr(m.joint_state(t, ["fr3_finger_joint1", "fr3_finger_joint2"], [0.01, 0.01]), "sensor_msgs/msg/JointState"))
-            state = ts.types[name](header=m.header(t), o_t_ee=m.pose_stamped(t, tcp[:3, 3] + offset,
-                                                                              kin.matrix_quat(tcp[:3, :3])))
-            w.write(rs, t, ts.serialize_cdr(state, name))
+    write_robot_state_bag(tmp_path / "bag", pose_offset=offset)
     run_franka(tmp_path / "bag", tmp_path / "store", FrankaOptions(progress=False, instruction="rs", cameras="none"))
     got = DatasetReader(tmp_path / "store" / NAME).frames(0, columns=["observation.state"])["observation.state"]
     want = np.array([kin.fk(kin.Q_READY + 0.01 * k)[:3, 3] + offset for k in range(9)])
@@ -505,30 +485,11 @@ def test_an_old_sqlite3_bag_reads_with_the_default_typestore_and_names_a_custom_
     ROS 2 typestore; a custom one (FrankaRobotState) is one line saying how to leave it out."""
     import sqlite3
 
-    from rosbags.rosbag2 import StoragePlugin, Writer
-    from rosbags.typesys import get_types_from_msg
+    from franka_helpers import write_robot_state_bag
 
-    from teleop import mcap_out as m
-
-    ts = m.typestore()
-    name = "franka_msgs/msg/FrankaRobotState"
-    if name not in ts.types:
-        ts.register(get_types_from_msg("std_msgs/Header header\ngeometry_msgs/PoseStamped o_t_ee\n", name))
     bag = tmp_path / "old"
-    with Writer(bag, version=8, storage_plugin=StoragePlugin.SQLITE3) as w:
-        arm = w.add_connection("/franka/joint_states", "sensor_msgs/msg/JointState", typestore=ts)
-        grip = w.add_connection("/franka_gripper/joint_states", "sensor_msgs/msg/JointState", typestore=ts)
-        rs = w.add_connection("/franka_robot_state_broadcaster/robot_state", name, typestore=ts)
-        for k in range(10):
-            t = 10**18 + k * 50_000_000
-            q = kin.Q_READY + 0.01 * k
-            tcp = kin.fk(q)
-            w.write(arm, t, ts.serialize_cdr(m.joint_state(t, [f"fr3_joint{j}" for j in range(1, 8)], q),
-                                             "sensor_msgs/msg/JointState"))
-            w.write(grip, t, ts.serialize_cdr(m.joint_state(t, ["fr3_finger_joint1", "fr3_finger_joint2"], [0.01] * 2),
-                                              "sensor_msgs/msg/JointState"))
-            w.write(rs, t, ts.serialize_cdr(ts.types[name](header=m.header(t), o_t_ee=m.pose_stamped(
-                t, tcp[:3, 3], kin.matrix_quat(tcp[:3, :3]))), name))
+    write_robot_state_bag(bag, sqlite=True)
+    name = "franka_msgs/msg/FrankaRobotState"
     with sqlite3.connect(next(bag.glob("*.db3"))) as db:  # no definitions, as before Iron
         db.execute("DELETE FROM message_definitions")
     assert main(["convert", "franka", str(bag), "--out", str(tmp_path / "s"), "--cameras", "none"]) == 1

@@ -99,7 +99,8 @@ def auto_views(topics: list[str]) -> dict[str, str]:
     return {v: views[v] for v in sorted(views, key=lambda v: (order.index(v) if v in order else len(order), v))}
 
 
-AUXILIARY_PREFIXES = ("depth", "infra", "disparity", "confidence", "compresseddepth")  # realsense2_camera's non-colour streams
+# realsense2_camera's non-colour streams and image_transport's depth codec
+AUXILIARY_PREFIXES = ("depth", "infra", "disparity", "confidence", "compresseddepth")
 
 
 def is_auxiliary(topic: str) -> bool:
@@ -135,7 +136,8 @@ def plan_cameras(where: str, types: dict[str, str], cameras: dict[str, tuple[str
     if mode == "auto":
         views = auto_views(colour_cameras(images))
     else:
-        views = {v: next(t for t in cands if t in types) for v, cands in cameras.items() if any(t in types for t in cands)}
+        views = {v: next(t for t in cands if t in types) for v, cands in cameras.items()
+                 if any(t in types for t in cands)}
         unmatched = [v for v in cameras if v not in views]
         stray = [t for t in colour_cameras(images) if t not in views.values()]
         if unmatched and (explicit or stray):  # a default view may be absent when nothing is left unmapped

@@ -116,7 +116,8 @@ def run_columns(streams: dict[str, Stream], run: Run, views: list[str]) -> dict[
     cols = {"observation.state": state, "action": action.astype(np.float32)}
     for view in views:
         frames = streams[f"camera:{view}"].values
-        cols[f"observation.images.{view}"] = np.stack([decode_frame(frames[i]) for i in run.index[f"camera:{view}"][:-1]])
+        picks = run.index[f"camera:{view}"][:-1]
+        cols[f"observation.images.{view}"] = np.stack([decode_frame(frames[i]) for i in picks])
     return cols
 
 

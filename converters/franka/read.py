@@ -116,7 +116,8 @@ def read_episode(path: Path, topics: TopicMap, camera_mode: str = "map", require
     """The streams of the `required` roles, the `optional` ones the log has, and the cameras."""
     roles = {r: c for r, c in topics.roles().items() if r in required or r in optional}
     candidates = {t for cands in roles.values() for t in cands} | {t for c in topics.cameras.values() for t in c}
-    log = open_log(path, lambda topic, msgtype: topic in candidates or (camera_mode == "auto" and R.is_image_type(msgtype)))
+    auto = camera_mode == "auto"
+    log = open_log(path, lambda topic, msgtype: topic in candidates or (auto and R.is_image_type(msgtype)))
     types = {name: t.msgtype for name, t in log.topics.items()}
     chosen = _pick(roles, types)
     missing = [r for r in required if r not in chosen]

@@ -82,7 +82,8 @@ def load_topic_map(path: str | Path | None) -> TopicMap:
         if k in doc:
             names = doc[k]
             if not isinstance(names, list) or len(names) not in counts or not all(isinstance(n, str) for n in names):
-                raise LolaDataError(f"{path}: {k}: a list of {' or '.join(map(str, counts))} joint names, got {names!r}")
+                want = " or ".join(map(str, counts))
+                raise LolaDataError(f"{path}: {k}: a list of {want} joint names, got {names!r}")
             kw[k] = (tuple(names),)
     if "tolerance_s" in doc:
         kw["tolerance_s"] = {**base.tolerance_s, **{k: float(v) for k, v in doc["tolerance_s"].items()}}
