@@ -502,3 +502,30 @@ def test_an_old_sqlite3_bag_reads_with_the_default_typestore_and_names_a_custom_
     state = DatasetReader(tmp_path / "s" / NAME).frames(0, columns=["observation.state"])["observation.state"]
     assert np.allclose(state[:, :7], kin.Q_READY + 0.01 * np.arange(9)[:, None], atol=1e-6)  # via the default typestore
     assert np.allclose(state[:, 8:11], [kin.fk(kin.Q_READY + 0.01 * k)[:3, 3] for k in range(9)], atol=1e-6)  # FK
+
+
+def test_mcap_schemas_without_definitions_decode_from_the_default_typestore(tmp_path):
+    from mcap.writer import Writer
+
+    from teleop import mcap_out as m
+
+    path = tmp_path / "bare_schemas.mcap"
+    js = "sensor_msgs/msg/JointState"
+    with open(path, "wb") as f:
+        w = Writer(f)
+        w.start(profile="ros2")
+        sid = w.register_schema(name=js, encoding="ros2msg", data=b"")  # the name only
+        arm = w.register_channel("/franka/joint_states", "cdr", sid)
+        grip = w.register_channel("/franka_gripper/joint_states", "cdr", sid)
+        for k in range(10):
+            t = 10**18 + k * 50_000_000
+            q = kin.Q_READY + 0.01 * k
+            for ch, names, pos in ((arm, [f"fr3_joint{j}" for j in range(1, 8)], q),
+                                   (grip, ["fr3_finger_joint1", "fr3_finger_joint2"], [0.015] * 2)):
+                w.add_message(ch, log_time=t, publish_time=t,
+                              data=bytes(m.typestore().serialize_cdr(m.joint_state(t, names, pos), js)))
+        w.finish()
+    run_franka(path, tmp_path / "s", FrankaOptions(progress=False, cameras="none", cache=False))
+    state = DatasetReader(tmp_path / "s" / NAME).frames(0, columns=["observation.state"])["observation.state"]
+    assert np.allclose(state[:, :7], kin.Q_READY + 0.01 * np.arange(9)[:, None], atol=1e-6)
+    assert np.allclose(state[:, 7], 0.03)

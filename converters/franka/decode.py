@@ -1,6 +1,7 @@
 """CDR decoders for ROS 2 topics: from the definitions a file embeds (MCAP `ros2msg` / `ros2idl`
 schemas, custom types such as `franka_msgs/msg/FrankaRobotState` included), or from the default
-ROS 2 typestore (Humble, franka_ros2's distribution) for sqlite3 bags that embed none."""
+ROS 2 typestore (Humble, franka_ros2's distribution) for sqlite3 bags that embed none and MCAP
+schemas that name a type but leave its definition empty."""
 
 from __future__ import annotations
 
@@ -50,6 +51,12 @@ def cdr_decoder(path: Path, topic: str, schema) -> Callable[[bytes], Any]:
 
     if schema is None:
         raise LolaDataError(f"{path}: topic {topic} has no schema to decode its CDR messages")
+    if not schema.data.strip():  # a type name without its definition: the default typestore's, if it has it
+        full, ts = _full(schema.name), default_typestore()
+        if full not in ts.types:
+            raise LolaDataError(f"{path}: topic {topic}: type {schema.name} comes without its definition and is not "
+                                "in the default ROS 2 (Humble) typestore")
+        return lambda data: ts.deserialize_cdr(data, full)
     ts = get_typestore(Stores.EMPTY)
     try:
         text = schema.data.decode()
