@@ -121,7 +121,7 @@ def _teleop_record(args: argparse.Namespace) -> None:
     rates = Rates(control=args.control_rate, record=args.record_rate)
     r = record(SimFranka(), source, args.out, args.instruction, seconds=args.seconds,
                subtasks=args.subtasks.split(";") if args.subtasks else None, cfg=cfg, rates=rates,
-               realtime=args.realtime)
+               realtime=args.realtime or args.input.startswith("gamepad"))  # a person drives in wall-clock time
     c, t = r["timing"]["control"], r["timing"]["control_step_compute"]
     print(f"recorded {r['control_steps']} control steps, {r['record_steps']} proprio records and {r['camera_frames']} "
           f"frames per camera ({r['seconds']} s, {len(r['subtask_marks'])} sub-task marks) -> {r['out']}")
@@ -149,7 +149,7 @@ def _add_teleop(sub) -> None:
     s.add_argument("--control-rate", type=float, default=50.0, help="control loop Hz, at most 50 (default 50)")
     s.add_argument("--record-rate", type=float, default=20.0, help="proprio recording Hz (default 20)")
     s.add_argument("--realtime", action="store_true", help="pace the simulator in wall-clock time (timing as a "
-                   "real robot would see it)")
+                   "real robot would see it; always on with a gamepad)")
     s.set_defaults(func=_teleop_record)
 
 
