@@ -105,6 +105,8 @@ def test_every_conformance_file_reads_its_count_and_fails_conversion_in_one_line
         family = path.parent.name
         assert sum(t.count for t in log.topics.values()) == FAMILY_COUNTS[family], path.name
         assert not log.warnings, path.name
+        statistics = "st" in path.stem.split("-")[1:]  # the variant with a Statistics record: counts checked
+        assert all((t.expected is not None) == statistics for t in log.topics.values()), path.name
         if family == "OneMetadata":
             assert log.metadata == {"foo": "bar"}, path.name
         if family in ("OneMessage", "TenMessages", "OneSchemalessMessage"):
