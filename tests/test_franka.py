@@ -529,3 +529,24 @@ def test_mcap_schemas_without_definitions_decode_from_the_default_typestore(tmp_
     state = DatasetReader(tmp_path / "s" / NAME).frames(0, columns=["observation.state"])["observation.state"]
     assert np.allclose(state[:, :7], kin.Q_READY + 0.01 * np.arange(9)[:, None], atol=1e-6)
     assert np.allclose(state[:, 7], 0.03)
+
+
+@pytest.mark.parametrize("text,message", [
+    ("arm: 5\n", "arm: a topic or a list of topics, got 5"),
+    ("cameras: {Front.Cam: /x}\n", "cameras: a mapping of view name (lower case, digits, _) -> topic(s)"),
+    ("cameras: {front: null}\n", "cameras.front: a topic or a list of topics, got None"),
+    ("tolerance_s: {camera: fast}\n", "tolerance_s.camera: a number of seconds above 0, got 'fast'"),
+    ("tolerance_s: {wrist: 0.1}\n", "tolerance_s: a mapping of arm, gripper, pose, camera -> seconds"),
+    ("reference: joy\n", "reference: arm, gripper or pose, got 'joy'"),
+    ("max_gap_s: 0\n", "max_gap_s: a number of seconds above 0, got 0"),
+    ("- arm\n", "a topic map is a mapping of fields"),
+    ("", "a topic map is a mapping of fields (see docs/teleop.md), got None"),
+])
+def test_a_bad_topic_map_is_one_line_naming_the_field(tmp_path, text, message):
+    from converters.franka.topics import load_topic_map
+    from lola_data.errors import LolaDataError
+
+    (tmp_path / "map.yaml").write_text(text)
+    with pytest.raises(LolaDataError) as exc:
+        load_topic_map(tmp_path / "map.yaml")
+    assert str(exc.value).startswith(f"{tmp_path / 'map.yaml'}: ") and message in str(exc.value)

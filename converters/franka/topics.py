@@ -10,6 +10,7 @@ franka_ros2's `fr3_*` and franka_ros's `panda_*` names.
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -23,6 +24,7 @@ PANDA_ARM = tuple(f"panda_joint{i}" for i in range(1, 8))
 FR3_FINGERS = ("fr3_finger_joint1", "fr3_finger_joint2")
 PANDA_FINGERS = ("panda_finger_joint1", "panda_finger_joint2")
 ARM_DOF = 7  # the state's joint_1..7
+VIEW = re.compile(r"[a-z][a-z0-9_]*")  # observation.images.<view>
 
 
 @dataclass(frozen=True)
@@ -59,9 +61,11 @@ def load_topic_map(path: str | Path | None) -> TopicMap:
     if path is None:
         return TopicMap()
     try:
-        doc = yaml.safe_load(Path(path).read_text()) or {}
+        doc = yaml.safe_load(Path(path).read_text())
     except (OSError, yaml.YAMLError) as exc:
         raise LolaDataError(f"{path}: cannot read the topic map ({exc})") from exc
+    if not isinstance(doc, dict):
+        raise LolaDataError(f"{path}: a topic map is a mapping of fields (see docs/teleop.md), got {doc!r}")
     base = TopicMap()
     known = {"arm", "gripper", "pose", "cameras", "joy", "reference", "tolerance_s", "max_gap_s", "arm_joints",
              "gripper_joints"}
@@ -69,14 +73,25 @@ def load_topic_map(path: str | Path | None) -> TopicMap:
     if bad:
         raise LolaDataError(f"{path}: unknown field(s) {', '.join(sorted(bad))} (known: {', '.join(sorted(known))})")
 
-    def topics(v) -> tuple[str, ...]:
-        return (v,) if isinstance(v, str) else tuple(v)
+    def topics(name: str, v) -> tuple[str, ...]:
+        if isinstance(v, str):
+            return (v,)
+        if isinstance(v, list) and all(isinstance(t, str) for t in v):
+            return tuple(v)
+        raise LolaDataError(f"{path}: {name}: a topic or a list of topics, got {v!r}")
 
-    kw = {k: topics(doc[k]) for k in ("arm", "gripper", "pose", "joy") if k in doc}
+    def number(name: str, v) -> float:
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0:
+            raise LolaDataError(f"{path}: {name}: a number of seconds above 0, got {v!r}")
+        return float(v)
+
+    kw: dict = {k: topics(k, doc[k]) for k in ("arm", "gripper", "pose", "joy") if k in doc}
     if "cameras" in doc:
-        if not isinstance(doc["cameras"], dict) or not all(isinstance(v, str) and v for v in doc["cameras"]):
-            raise LolaDataError(f"{path}: cameras: a mapping of view name -> topic(s), got {doc['cameras']!r}")
-        kw["cameras"] = {view: topics(t) for view, t in doc["cameras"].items()}
+        if not isinstance(doc["cameras"], dict) or not all(isinstance(v, str) and VIEW.fullmatch(v)
+                                                           for v in doc["cameras"]):
+            raise LolaDataError(f"{path}: cameras: a mapping of view name (lower case, digits, _) -> topic(s), "
+                                f"got {doc['cameras']!r}")
+        kw["cameras"] = {view: topics(f"cameras.{view}", t) for view, t in doc["cameras"].items()}
         kw["explicit_cameras"] = True
     for k, counts in (("arm_joints", (ARM_DOF,)), ("gripper_joints", (1, 2))):
         if k in doc:
@@ -86,8 +101,15 @@ def load_topic_map(path: str | Path | None) -> TopicMap:
                 raise LolaDataError(f"{path}: {k}: a list of {want} joint names, got {names!r}")
             kw[k] = (tuple(names),)
     if "tolerance_s" in doc:
-        kw["tolerance_s"] = {**base.tolerance_s, **{k: float(v) for k, v in doc["tolerance_s"].items()}}
-    for k in ("reference", "max_gap_s"):
-        if k in doc:
-            kw[k] = doc[k]
+        tol = doc["tolerance_s"]
+        if not isinstance(tol, dict) or set(tol) - set(base.tolerance_s):
+            raise LolaDataError(f"{path}: tolerance_s: a mapping of {', '.join(base.tolerance_s)} -> seconds, "
+                                f"got {tol!r}")
+        kw["tolerance_s"] = {**base.tolerance_s, **{k: number(f"tolerance_s.{k}", v) for k, v in tol.items()}}
+    if "reference" in doc:
+        if doc["reference"] not in ("arm", "gripper", "pose"):
+            raise LolaDataError(f"{path}: reference: arm, gripper or pose, got {doc['reference']!r}")
+        kw["reference"] = doc["reference"]
+    if "max_gap_s" in doc:
+        kw["max_gap_s"] = number("max_gap_s", doc["max_gap_s"])
     return TopicMap(**{**base.__dict__, **kw})
