@@ -316,8 +316,11 @@ def test_franka_ros2_cameras_with_free_names_are_an_error_naming_them_then_auto_
     for k, extra in enumerate((["--cameras", "auto"], ["--topics", str(shipped)])):
         store = tmp_path / f"s{k + 1}"
         assert main(["convert", "franka", str(bag), "--out", str(store), "--no-cache", *extra]) == 0
-        assert _lines(capsys) == [f"lola-data: warning: rig: image topics in no camera view: /cam_top/depth/image_raw "
-                                  "(sensor_msgs/msg/Image)"]
+        cap = capsys.readouterr()
+        assert [x for x in cap.err.splitlines() if x.startswith("lola-data")] == [
+            "lola-data: warning: rig: image topics in no camera view: /cam_top/depth/image_raw (sensor_msgs/msg/Image)"]
+        assert ("rig: cameras primary <- /cam_right/image/compressed, secondary <- /cam_left/image/compressed, "
+                "top <- /cam_top/image/compressed, wrist <- /cam_wrist/image/compressed" in cap.out) == (k == 0)
         r = DatasetReader(store / NAME)
         want = {"primary": "/cam_right/image/compressed", "secondary": "/cam_left/image/compressed",
                 "top": "/cam_top/image/compressed", "wrist": "/cam_wrist/image/compressed"}
@@ -327,6 +330,8 @@ def test_franka_ros2_cameras_with_free_names_are_an_error_naming_them_then_auto_
             assert np.abs(img.reshape(-1, 3).mean(0) - RIG_CAMERAS[topic]).max() < 12, view
         report = json.loads(sorted((store / ".reports").glob("convert-franka-*.json"))[-1].read_text())
         assert report["logs"][0]["cameras"] == want
+        assert report["logs"][0]["messages"]["/cam_top/depth/image_raw"] == {"type": "sensor_msgs/msg/Image",
+                                                                              "read": 60, "expected": 60}
         assert report["logs"][0]["unmapped_image_topics"] == {"/cam_top/depth/image_raw": "sensor_msgs/msg/Image"}
 
 

@@ -187,7 +187,9 @@ def convert_log(path: Path, topics: TopicMap, opt: FrankaOptions, writer_for) ->
     chk = check_frames(ep, topics, opt.fps)
     used = {role: s.topic for role, s in ep.streams.items()}
     res, start = chk.res, int(ep.streams[topics.reference].times.min())
+    messages = {name: {"type": t.msgtype, "read": t.count, "expected": t.expected} for name, t in ep.topics.items()}
     result = {"log": str(path), "cameras": dict(ep.cameras.views), "unmapped_image_topics": dict(ep.cameras.unmapped),
+              "messages": messages,
               "undecodable_frames": chk.undecodable, "topics": used, "grid_frames": res.grid_frames,
               "dropped": dict(res.dropped), "clock_jumps": res.clock_jumps, "runs": len(res.runs),
               "runs_too_short": sum(len(r.times) < 2 for r in res.runs), "episodes_written": 0,
@@ -252,6 +254,9 @@ def run_franka(src: str | Path, store: str | Path, opt: FrankaOptions) -> dict:
                 bad.append({"log": str(path), "error": str(exc)})
                 tqdm.write(f"lola-data: skipped: {exc}", file=sys.stderr)
                 continue
+            if opt.cameras == "auto":
+                views = ", ".join(f"{v} <- {t}" for v, t in results[-1]["cameras"].items())
+                tqdm.write(f"{path.name}: cameras {views}")
             for w in results[-1]["warnings"]:
                 tqdm.write(f"lola-data: warning: {w}", file=sys.stderr)
     if not results:

@@ -18,7 +18,7 @@ import numpy as np
 
 from converters.franka import roles as R
 from converters.franka.cameras import CameraPlan, plan_cameras
-from converters.franka.sources import LogContents, LogError, open_log
+from converters.franka.sources import LogContents, LogError, Topic, open_log
 from converters.franka.topics import TopicMap
 from lola_data.errors import LolaDataError
 
@@ -43,7 +43,7 @@ class Episode:
     streams: dict[str, Stream]
     metadata: dict[str, str] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
-    topics: dict[str, str] = field(default_factory=dict)  # every topic in the log -> its type
+    topics: dict[str, Topic] = field(default_factory=dict)  # every topic in the log: type and counts
     cameras: CameraPlan = field(default_factory=lambda: CameraPlan({}))
 
 
@@ -150,4 +150,4 @@ def read_episode(path: Path, topics: TopicMap, camera_mode: str = "map", require
                 raise
             raise LogError(f"{exc} (the {', '.join(rs)} role is optional: `{rs[0]}: []` in a --topics map leaves "
                            "it out)") from exc
-    return Episode(path, streams, log.metadata, warnings, types, plan)
+    return Episode(path, streams, log.metadata, warnings, log.topics, plan)
