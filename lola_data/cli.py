@@ -110,14 +110,19 @@ def _convert_franka(args: argparse.Namespace) -> None:
     from converters.franka.convert import FrankaOptions, run_franka
 
     run_franka(args.src, args.out, FrankaOptions(topics=args.topics, fps=args.fps, instruction=args.instruction,
+                                                 cameras=args.cameras or "map", skip_bad=args.skip_bad,
                                                  cache=not args.no_cache))
 
 
 def _add_convert_franka(conv) -> None:
     c = _converter(conv, "franka", "Franka teleop logs (.mcap files, folders of them, rosbag2 folders) -> store",
-                   "an .mcap file, a folder of them, or a rosbag2 folder", None, Path)
+                   "an .mcap/.db3 file, a rosbag2 folder, or a folder of them", None, Path)
     c.add_argument("--topics", type=existing_file, metavar="YAML",
-                   help="topic map YAML (roles -> topics, tolerances; see docs/teleop.md)")
+                   help="topic map YAML (roles -> topics, joint names, tolerances; see docs/teleop.md)")
+    c.add_argument("--cameras", choices=["auto", "none"],
+                   help="auto: a view per image topic, named from the topic; none: a dataset without cameras "
+                        "(default: the topic map's views)")
+    c.add_argument("--skip-bad", action="store_true", help="skip logs that cannot convert, list them in the report")
     c.add_argument("--fps", type=positive_int, default=20, help="frame rate the logs are resampled to")
     c.add_argument("--instruction", help="instruction for logs without our episode metadata")
     c.set_defaults(func=_convert_franka)
@@ -126,7 +131,7 @@ def _add_convert_franka(conv) -> None:
 def _teleop_record(args: argparse.Namespace) -> None:
     from teleop.inputs import open_input
     from teleop.mapping import TeleopConfig
-    from teleop.recorder import record
+    from teleop.recorder import Rates, record
 
     if args.backend != "sim":
         raise LolaDataError(f"backend {args.backend!r}: only 'sim' ships; a real robot implements teleop.robot.Robot "
@@ -135,10 +140,16 @@ def _teleop_record(args: argparse.Namespace) -> None:
 
     source = open_input(args.input, args.profile)
     cfg = TeleopConfig(profile=source.profile, deadman=args.deadman)
+    rates = Rates(control=args.control_rate, record=args.record_rate)
     r = record(SimFranka(), source, args.out, args.instruction, seconds=args.seconds,
-               subtasks=args.subtasks.split(";") if args.subtasks else None, cfg=cfg)
-    print(f"recorded {r['control_steps']} control steps and {r['camera_frames']} frames per camera "
-          f"({r['seconds']} s, {len(r['subtask_marks'])} sub-task marks) -> {r['out']}")
+               subtasks=args.subtasks.split(";") if args.subtasks else None, cfg=cfg, rates=rates,
+               realtime=args.realtime or args.input.startswith("gamepad"))  # a person drives in wall-clock time
+    c, t = r["timing"]["control"], r["timing"]["control_step_compute"]
+    print(f"recorded {r['control_steps']} control steps, {r['record_steps']} proprio records and {r['camera_frames']} "
+          f"frames per camera ({r['seconds']} s, {len(r['subtask_marks'])} sub-task marks) -> {r['out']}")
+    print(f"control loop ({r['timing']['clock']} clock): {c['achieved_hz']} Hz achieved of {c['nominal_hz']:g}, "
+          f"jitter {c['jitter_ms_std']} ms std / {c['jitter_ms_max']} ms max; step work {t['p50_ms']} ms median, "
+          f"{t['max_ms']} ms max, {t['overruns']} overruns")
 
 
 def _group(sub, name: str, help: str):
@@ -158,6 +169,10 @@ def _add_teleop(sub) -> None:
     s.add_argument("--seconds", type=positive_float, default=30.0, help="at most this long (B ends earlier)")
     s.add_argument("--profile", default="sdl", choices=["sdl", "xpad"], help="joy layout of replayed input")
     s.add_argument("--deadman", help="hold this button to move, e.g. back (default: none, always live)")
+    s.add_argument("--control-rate", type=positive_float, default=50.0, help="control loop Hz, at most 50")
+    s.add_argument("--record-rate", type=positive_float, default=20.0, help="proprio recording Hz")
+    s.add_argument("--realtime", action="store_true", help="pace the simulator in wall-clock time (timing as a "
+                   "real robot would see it; always on with a gamepad)")
     s.set_defaults(func=_teleop_record)
 
 

@@ -74,8 +74,9 @@ class ReplayInput:
 
     def __init__(self, path: str | Path, profile: str = "sdl"):
         from converters.franka.read import read_episode
+        from converters.franka.topics import TopicMap
 
-        ep = read_episode(Path(path), {"joy": ["/joy"]}, required=("joy",))
+        ep = read_episode(Path(path), TopicMap(cameras={}), camera_mode="none", required=("joy",), optional=())
         stream = ep.streams["joy"]
         self.profile = ep.metadata.get("controller_profile", profile)
         self.times = (stream.times - stream.times[0]) / 1e9

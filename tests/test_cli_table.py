@@ -190,7 +190,8 @@ def test_a_teleop_script_written_as_a_plain_list_records(paths, tmp_path, capsys
     rc = main(["teleop", "record", "--input", f"scripted:{paths['root']}/script_list.yaml", "--out", str(out),
                "--instruction", "push the block", "--seconds", "1"])
     assert rc == 0, capsys.readouterr().err
-    assert out.stat().st_size > 0 and "recorded 4 control steps" in capsys.readouterr().out
+    # the 0.2 s script: 10 steps of the 50 Hz control loop, 4 records at 20 Hz
+    assert out.stat().st_size > 0 and "recorded 10 control steps, 4 proprio records" in capsys.readouterr().out
 
 
 def test_a_tfds_name_folder_is_accepted_as_source(tmp_path, capsys):

@@ -75,7 +75,10 @@ def _check_visible(store: Path, complete: bool) -> int:
 @pytest.fixture
 def busy_machine():
     """A competing process that keeps one core busy, as CI's other jobs would."""
-    hog = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    # Bounded, and gone with its parent, so an interrupted test run never leaves it spinning.
+    loop = ("import os, time\nparent, end = os.getppid(), time.monotonic() + 600\n"
+            "while os.getppid() == parent and time.monotonic() < end: pass")
+    hog = subprocess.Popen([sys.executable, "-c", loop])
     yield
     hog.kill()
     hog.wait()
