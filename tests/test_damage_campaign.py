@@ -188,6 +188,28 @@ def tfrecord_bad_crc(store, work):
     return ["convert", "oxe", str(src), "--out", str(work / "oxe-store"), "--no-cache"]
 
 
+def franka_missing_topic(store, work):
+    """A log without the arm's joint states (a recording started with the wrong launch file)."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    from teleop.mcap_out import typestore
+
+    ts = typestore()
+    with Writer(work / "chatter", version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        c = w.add_connection("/chatter", "std_msgs/msg/String", typestore=ts)
+        for i in range(5):
+            w.write(c, i * 10**8, ts.serialize_cdr(ts.types["std_msgs/msg/String"](data=f"hi {i}"), "std_msgs/msg/String"))
+    return ["convert", "franka", str(work / "chatter"), "--out", str(work / "franka-store"), "--no-cache"]
+
+
+def franka_unmapped_cameras(store, work):
+    """franka_ros2 cameras named freely (/cam_right/...): the default map's camera roles match none."""
+    from franka_helpers import write_rig_bag
+
+    write_rig_bag(work / "rig", seconds=1.0)
+    return ["convert", "franka", str(work / "rig"), "--out", str(work / "franka-store"), "--no-cache"]
+
+
 CASES = [
     Case("rewritten data parquet", rewritten_actions, "error", "stale sampling cache: data/chunk-000/file-000.parquet changed"),
     Case("edited stats", edited_stats, "error", "stale sampling cache: meta/stats.json changed"),
@@ -208,6 +230,8 @@ CASES = [
     Case("duplicate episode keys", duplicate_episode_keys, "error", "given twice in this run"),
     Case("AgiBot episode with a missing video", agibot_missing_video, "skip", "hand_left"),
     Case("TFRecord with a bad CRC", tfrecord_bad_crc, "error", "CRC"),
+    Case("Franka log missing a topic", franka_missing_topic, "error", "missing topics for arm"),
+    Case("Franka cameras the topic map does not name", franka_unmapped_cameras, "error", "/cam_right/image/compressed"),
 ]
 
 
