@@ -97,6 +97,17 @@ def _bars(ax, report: dict) -> None:
                  f"max running deviation {shown}", fontsize=9, loc="left")
 
 
+def _fill_line(report: dict, k: int, plan: StreamPlan) -> str:
+    """The dataset's fill audit in one line, so the picture shows what was padded over the whole run."""
+    fill = {r["dataset"]: r for r in report.get("fill") or []}.get(plan.mixture.present[k].entry.name)
+    if fill is None:
+        return ""
+    views = " ".join(f"{slot} {share:.0%}" for slot, share in fill["views_filled"].items())
+    return (f"\nfill over {fill['samples']} samples: {views}; history {fill['history_real_fraction']:.0%} real, "
+            f"{fill['history_distinct_mean']:.1f} distinct frames; NaN/inf masked {fill['non_finite']}; "
+            f"empty instructions {fill['empty_instructions']}")
+
+
 def write_preview(path: Path, plan: StreamPlan, first_seen: dict[int, int], report: dict) -> Path:
     from lola_data.mixture.schedule import Rows
 
@@ -112,8 +123,8 @@ def write_preview(path: Path, plan: StreamPlan, first_seen: dict[int, int], repo
         ax = fig.add_subplot(grid[r])
         ax.imshow(_row_image(batch, list(sample.views)))
         ax.set_axis_off()
-        ax.set_title(f"{present[k].entry.name}  ep {e} frame {f}  \"{batch['instruction'][0]}\"", loc="left",
-                     fontsize=9)
+        ax.set_title(f"{present[k].entry.name}  ep {e} frame {f}  \"{batch['instruction'][0]}\"{_fill_line(report, k, plan)}",
+                     loc="left", fontsize=9)
     _bars(fig.add_subplot(grid[-1]), report)
     fig.tight_layout(rect=(0, 0, 1, 1 - 0.35 / fig.get_figheight()))
     fig.suptitle(f"per dataset: the current view slots, then the history of {sample.history_view} oldest first, "
