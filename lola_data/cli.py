@@ -101,6 +101,23 @@ def _add_convert_franka(conv) -> None:
     c.set_defaults(func=_convert_franka)
 
 
+def _convert_lerobot(args: argparse.Namespace) -> None:
+    from converters.lerobot.convert import LeRobotOptions, run_lerobot
+
+    run_lerobot(args.src, args.out, LeRobotOptions(name=args.name, views=_path(args.views), reencode=args.reencode,
+                                                   ray=args.ray is not None, ray_address=args.ray or None,
+                                                   workers=args.workers, cache=not args.no_cache))
+
+
+def _add_convert_lerobot(conv) -> None:
+    c = _converter(conv, "lerobot", "LeRobot datasets (v2.0, v2.1, v3.0) -> store, videos packet-copied where possible",
+                   "a LeRobot dataset folder (meta/info.json) or a folder of them", "episode")
+    c.add_argument("--name", help="store dataset name (one dataset only; default: the folder's name)")
+    c.add_argument("--views", help="YAML: camera key -> view name, or null to drop (see docs/lerobot.md)")
+    c.add_argument("--reencode", action="store_true", help="re-encode every video instead of copying packets")
+    c.set_defaults(func=_convert_lerobot)
+
+
 def _teleop_record(args: argparse.Namespace) -> None:
     from teleop.inputs import open_input
     from teleop.mapping import TeleopConfig
@@ -273,6 +290,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_convert_oxe(conv)
     _add_convert_agibot(conv)
     _add_convert_franka(conv)
+    _add_convert_lerobot(conv)
 
     _add_mix(sub)
     _add_cache(sub)

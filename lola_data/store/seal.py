@@ -51,16 +51,18 @@ class DatasetSchema:
     data_file_mb: float = layout.DEFAULT_DATA_FILE_SIZE_IN_MB
     video_file_mb: float = layout.DEFAULT_VIDEO_FILE_SIZE_IN_MB
     source: dict = field(default_factory=dict)  # provenance, written to lola/source.json
+    tasks: tuple[str, ...] = ()  # task strings fixed before the first seal, in index order (kept from a source)
 
     def to_json(self) -> dict:
         return {"fps": self.fps, "features": {f.key: f.to_json() for f in self.features.user},
                 "robot_type": self.robot_type, "video": self.video.__dict__, "chunks_size": self.chunks_size,
-                "data_file_mb": self.data_file_mb, "video_file_mb": self.video_file_mb, "source": self.source}
+                "data_file_mb": self.data_file_mb, "video_file_mb": self.video_file_mb, "source": self.source,
+                "tasks": list(self.tasks)}
 
     @classmethod
     def from_json(cls, d: dict) -> "DatasetSchema":
         return cls(d["fps"], FeatureSet.from_dict(d["features"]), d.get("robot_type"), VideoEncoding(**d["video"]),
-                   d["chunks_size"], d["data_file_mb"], d["video_file_mb"], d.get("source", {}))
+                   d["chunks_size"], d["data_file_mb"], d["video_file_mb"], d.get("source", {}), tuple(d.get("tasks", ())))
 
 
 @dataclass
@@ -78,7 +80,7 @@ class _Snapshot:
     @classmethod
     def read(cls, root: Path, schema: DatasetSchema) -> "_Snapshot":
         if not (root / layout.INFO_PATH).exists():
-            return cls(schema.features)
+            return cls(schema.features, tasks=list(schema.tasks))
         info = md.read_info(root)
         snap = cls(FeatureSet.from_dict(info["features"]), info["total_episodes"], info["total_frames"],
                    md.read_tasks(root), md.read_stats(root))

@@ -111,8 +111,13 @@ def episode_stats(features: FeatureSet, columns: dict[str, np.ndarray], length: 
 
 
 def stage_episode(root: Path, key: str, features: FeatureSet, columns: dict[str, np.ndarray], tasks: list[str],
-                  fps: int, encoding: VideoEncoding, pool: ThreadPoolExecutor) -> StagedEpisode | None:
-    """Write one validated episode under `root/episodes/`; None if that key is already staged."""
+                  fps: int, encoding: VideoEncoding, pool: ThreadPoolExecutor,
+                  segments: dict[str, Path] | None = None) -> StagedEpisode | None:
+    """Write one validated episode under `root/episodes/`; None if that key is already staged.
+
+    `segments` gives, per video key, an mp4 that already holds exactly these frames at 0-based
+    pts k/fps (packets copied from a source); it is used as is instead of encoding the frames.
+    """
     episodes = root / "episodes"
     final = episodes / episode_dir_name(key)
     if final.exists():
@@ -120,7 +125,9 @@ def stage_episode(root: Path, key: str, features: FeatureSet, columns: dict[str,
     tmp = episodes / f".tmp-{os.getpid()}-{uuid.uuid4().hex[:8]}"
     tmp.mkdir(parents=True)
     try:
-        videos = [pool.submit(encode_segment, columns[k], tmp / f"{k}.mp4", fps, encoding) for k in features.video_keys]
+        given = segments or {}
+        videos = [pool.submit(shutil.copyfile, given[k], tmp / f"{k}.mp4") if k in given else
+                  pool.submit(encode_segment, columns[k], tmp / f"{k}.mp4", fps, encoding) for k in features.video_keys]
         stats_job = pool.submit(episode_stats, features, columns, len(tasks), fps)
         pq.write_table(_frames_table(features, columns, tasks, fps, pool), tmp / FRAMES)
         for job in videos:

@@ -67,13 +67,15 @@ class DatasetWriter:
         return key in self._done
 
     def add_episode(self, key: str, columns: Mapping[str, Any] | None = None,
-                    tasks: str | Sequence[str] | None = None, *, frames: Sequence[Mapping] | None = None) -> bool:
+                    tasks: str | Sequence[str] | None = None, *, frames: Sequence[Mapping] | None = None,
+                    segments: Mapping[str, Path] | None = None) -> bool:
         """Validate, encode and stage one episode; False if its key was already done.
 
         Give either `columns` ({feature: array [T, ...]}) with `tasks` (one string, or one per
         frame), or `frames` (a list of per-frame dicts, each with every feature and "task").
         Raises FrameError naming the episode, frame and feature on bad input; nothing of a bad
-        episode reaches the store.
+        episode reaches the store. `segments` ({video key: mp4}) hands over already encoded
+        camera streams of exactly these frames, which are kept without re-encoding.
         """
         if key in self._done:
             return False
@@ -81,7 +83,7 @@ class DatasetWriter:
             columns, tasks = columns_from_frames(key, self.schema.features, frames)
         cols, task_list = check_columns(key, self.schema.features, columns or {}, tasks if tasks is not None else [])
         staged = stage_episode(self.stage, key, self.schema.features, cols, task_list, self.schema.fps,
-                               self.schema.video, self._pool)
+                               self.schema.video, self._pool, dict(segments) if segments else None)
         self._done.add(key)
         if staged is None:
             return False

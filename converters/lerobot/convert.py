@@ -1,0 +1,231 @@
+"""`lola-data convert lerobot SRC --out STORE [--name N] [--views map.yaml] [--reencode] [--ray]`.
+
+SRC is one LeRobot dataset folder (meta/info.json at its top) or a folder of them (one or two
+levels down, as a hub cache lays out `owner/name`); each becomes the store dataset named by
+`--name` (one dataset only) or by its folder. One job per episode, keyed by the source episode
+index, so a re-run skips what is sealed or staged, and on Ray the jobs of every dataset run
+together. Each camera is packet-copied when its stream allows (see video_copy.py) and
+re-encoded otherwise; the report (STORE/.reports/) says which, with the feature and view
+mapping, generated names, and every skipped episode with its reason. The mapping is also
+kept in the dataset's `lola/source.json`, per-episode notes in `lola/lerobot_episodes.jsonl`.
+"""
+
+from __future__ import annotations
+
+import re
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from tqdm import tqdm
+
+from converters.lerobot import video_copy
+from converters.lerobot.episode import EpisodeSkip, load_episode
+from converters.lerobot.features import FeaturePlan, load_view_overrides, plan_features
+from converters.lerobot.source import LeRobotSource, SourceEpisode, SourceError, find_datasets
+from converters.report import write_report
+from lola_data.cache import build_store_cache
+from lola_data.errors import LolaDataError
+from lola_data.store import DatasetSchema, DatasetWriter, FeatureSet, episode_key
+from lola_data.store import layout as store_layout
+from lola_data.store import sidecar
+from lola_data.store.seal import seal
+
+META_FILE = "lerobot_episodes.jsonl"
+
+
+@dataclass
+class LeRobotOptions:
+    name: str | None = None
+    views: Path | None = None
+    reencode: bool = False
+    episodes: list[int] | None = None  # source episode indices to take (default: all)
+    ray: bool = False
+    ray_address: str | None = None
+    workers: int = 2
+    progress: bool = True
+    cache: bool = True
+
+
+@dataclass
+class DatasetPlan:
+    root: Path
+    name: str
+    features: FeaturePlan
+    schema: DatasetSchema
+    tasks: dict[int, str]
+    copy_formats: dict[str, video_copy.StreamFormat]  # canonical key -> the stream every episode must share
+    video_modes: dict[str, str] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
+
+
+@dataclass
+class EpisodeResult:
+    key: str
+    frames: int = 0
+    skipped: str | None = None
+    notes: list[str] = field(default_factory=list)
+
+
+def dataset_name(root: Path) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", root.name).strip("._") or "lerobot"
+
+
+def _first_video(src: LeRobotSource, episodes: list[SourceEpisode], key: str) -> Path | None:
+    return next((e.videos[key].path for e in episodes if e.videos[key].path.exists()), None)
+
+
+def plan_dataset(root: Path, name: str, opt: LeRobotOptions, episodes: list[SourceEpisode]) -> DatasetPlan:
+    src = LeRobotSource(root)
+    fplan = plan_features(src, load_view_overrides(opt.views))
+    tasks = src.tasks()
+    specs = dict(fplan.features)
+    copy_formats, modes = {}, {}
+    for key, src_key in fplan.cameras.items():
+        if specs[key]["dtype"] != "video":
+            modes[key] = "image feature: PNG frames kept (lossless)"
+            continue
+        first = _first_video(src, episodes, src_key)
+        if opt.reencode:
+            modes[key] = "re-encoded (--reencode)"
+        elif first is None:
+            modes[key] = "re-encoded (no episode has this video)"
+        else:
+            fmt = video_copy.probe(first)
+            refusal = fmt.copy_refusal()
+            if refusal:
+                modes[key] = f"re-encoded ({refusal})"
+            else:
+                copy_formats[key] = fmt
+                modes[key] = f"packet copy ({fmt.codec} {fmt.width}x{fmt.height} {fmt.pix_fmt})"
+                specs[key] = {**specs[key], "info": {
+                    "video.height": fmt.height, "video.width": fmt.width, "video.codec": fmt.codec,
+                    "video.pix_fmt": fmt.pix_fmt, "video.fps": src.fps, "video.channels": 3,
+                    "has_audio": False, "is_depth_map": False}}
+    ordered = [tasks[i] for i in sorted(tasks)]
+    notes = [] if sorted(tasks) == list(range(len(tasks))) else ["task indices renumbered 0..n-1 (the source's have gaps)"]
+    source = {"converter": "converters.lerobot", "dataset": name, "source_path": str(root),
+              "codebase_version": src.version, "source_robot_type": src.info.get("robot_type"),
+              "features": {k: s for k, s in fplan.source_of.items()}, "views": fplan.views,
+              "dropped": fplan.dropped, "generated_names": fplan.generated_names, "video": modes,
+              "action_encoding": "as in the source LeRobot dataset (its format does not record one)",
+              "episode_meta": f"lola/{META_FILE}"}
+    schema = DatasetSchema(fps=src.fps, features=FeatureSet.from_dict(specs), robot_type=src.info.get("robot_type"),
+                           source=source, tasks=tuple(ordered))
+    return DatasetPlan(root, name, fplan, schema, tasks, copy_formats, modes, notes)
+
+
+def convert_episode(plan: DatasetPlan, ep: SourceEpisode, writer: DatasetWriter, on_episode=None) -> EpisodeResult:
+    key = episode_key(ep.index)
+    res = EpisodeResult(key)
+    if writer.done(key):
+        return res
+    work = store_layout.staging_dir(writer.store, writer.name)
+    work.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix=".segments-", dir=work) as tmp:
+        try:
+            for canon, fmt in plan.copy_formats.items():
+                got = video_copy.probe(ep.videos[plan.features.source_of[canon]].path)
+                if got != fmt:
+                    raise EpisodeSkip(f"episode {ep.index}: {plan.features.source_of[canon]}: stream {got.codec} "
+                                      f"{got.width}x{got.height} differs from the first episode's, so it cannot "
+                                      "join the copied file (convert with --reencode)")
+            loaded = load_episode(ep, plan.features, plan.tasks, plan.schema.fps, set(plan.copy_formats), Path(tmp))
+        except (EpisodeSkip, video_copy.VideoDefect) as exc:
+            res.skipped = str(exc) if isinstance(exc, EpisodeSkip) else f"episode {ep.index}: {exc}"
+            return res
+        meta = {"source_episode_index": ep.index, "notes": loaded.notes}
+        sidecar.stage_meta(writer.store, writer.name, key, meta)  # before the episode itself
+        try:
+            writer.add_episode(key, loaded.columns, loaded.tasks, segments=loaded.segments)
+        except LolaDataError as exc:  # NaN, a wrong shape: named by the writer
+            sidecar.discard_meta(writer.store, writer.name, key)
+            res.skipped = f"episode {ep.index}: {exc}"
+            return res
+    res.frames, res.notes = ep.length, loaded.notes
+    if on_episode:
+        on_episode(res.frames)
+    return res
+
+
+def _episode_task(plan: DatasetPlan, ep: SourceEpisode, store: str) -> tuple[str, EpisodeResult]:
+    from converters.ray_pool import maybe_die
+
+    writer = DatasetWriter(Path(store), plan.name, plan.schema, threads=1, auto_seal=False)
+    try:
+        return plan.name, convert_episode(plan, ep, writer, maybe_die)
+    finally:
+        writer.close(seal_staged=False)
+
+
+def _select(episodes: list[SourceEpisode], wanted: list[int] | None, root: Path) -> list[SourceEpisode]:
+    if wanted is None:
+        return episodes
+    have = {e.index: e for e in episodes}
+    missing = [i for i in wanted if i not in have]
+    if missing:
+        raise SourceError(f"{root}: no episode {missing[0]} (it has {len(episodes)})")
+    return [have[i] for i in sorted(set(wanted))]
+
+
+def run_lerobot(src: str | Path, store: str | Path, opt: LeRobotOptions) -> dict:
+    src, store = Path(src), Path(store)
+    roots = find_datasets(src)
+    if opt.name and len(roots) > 1:
+        raise SourceError(f"{src}: --name names one dataset, SRC holds {len(roots)}")
+    plans, work = [], []
+    for root in roots:
+        episodes = _select(LeRobotSource(root).episodes(), opt.episodes, root)
+        plan = plan_dataset(root, opt.name or dataset_name(root), opt, episodes)
+        plans.append(plan)
+        work += [(plan, ep) for ep in episodes]
+        print(f"converting {len(episodes)} episodes of {root} ({LeRobotSource(root).version}) -> {store / plan.name}")
+        for key, mode in plan.video_modes.items():
+            print(f"  {key}: {mode}")
+    results: dict[str, list[EpisodeResult]] = {p.name: [] for p in plans}
+    t0 = time.perf_counter()
+    with tqdm(total=len(work), desc="lerobot", unit="ep", disable=not opt.progress) as bar:
+        if opt.ray:
+            from converters.ray_pool import run_on_ray
+
+            run_on_ray(_episode_task, [(p, ep, str(store)) for p, ep in work], address=opt.ray_address,
+                       workers=opt.workers, on_result=lambda _a, r: (results[r[0]].append(r[1]), bar.update(1)))
+            for p in plans:
+                seal(store, p.name, p.schema)  # tasks only stage: one seal per dataset, in key order
+        else:
+            for p in plans:
+                with DatasetWriter(store, p.name, p.schema) as writer:
+                    for plan, ep in work:
+                        if plan is p:
+                            results[p.name].append(convert_episode(p, ep, writer))
+                            bar.update(1)
+    seconds = time.perf_counter() - t0
+    report = {"src": str(src), "store": str(store), "ray": opt.ray, "seconds": round(seconds, 3), "datasets": []}
+    for p in plans:
+        sidecar.merge_meta(store, p.name, META_FILE)
+        res = results[p.name]
+        done = [r for r in res if not r.skipped]
+        frames = sum(r.frames for r in done)
+        report["datasets"].append({
+            "name": p.name, "source": str(p.root), "codebase_version": p.schema.source["codebase_version"],
+            "episodes": sum(1 for r in done if r.frames), "frames": frames,
+            "frames_per_second": round(frames / seconds, 1) if seconds else None,
+            "features": p.features.source_of, "views": p.features.views, "dropped": p.features.dropped,
+            "generated_names": p.features.generated_names, "video": p.video_modes, "notes": p.notes,
+            "skipped": [{"key": r.key, "reason": r.skipped} for r in res if r.skipped],
+            "episode_notes": {r.key: r.notes for r in done if r.notes}})
+        if opt.cache and (store / p.name / store_layout.INFO_PATH).exists():
+            build_store_cache(store, [p.name], progress=opt.progress)
+    path = write_report(store, "lerobot", report)
+    for d in report["datasets"]:
+        print(f"{d['name']}: {d['episodes']} episodes, {d['frames']} frames ({d['frames_per_second']} frames/s); "
+              f"{len(d['skipped'])} skipped")
+        for key in d["generated_names"]:
+            print(f"  {key}: no usable names in info.json; generated {key}_0..")
+        for key, why in d["dropped"].items():
+            print(f"  dropped {key}: {why}")
+        for s in d["skipped"]:
+            print(f"  skipped: {s['reason']}")
+    print(f"report: {path}")
+    return report

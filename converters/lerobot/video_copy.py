@@ -1,0 +1,150 @@
+"""An episode's camera stream out of a LeRobot mp4: packets copied, or frames decoded.
+
+LeRobot places row k of an episode at `from_timestamp + timestamp_k` in the camera's file and
+accepts the frame whose pts is within `TOLERANCE_S` of it; both paths below pick frames the
+same way. The copy path keeps the source's compressed packets and only restamps them to
+k / fps, so the store's file holds the very bitstream the source had. It applies when the
+picked packets are one run that starts on a keyframe of a stream without frame reordering;
+every camera of a dataset is copied or re-encoded as a whole (files are joined by packet
+copy, so a camera's episodes must share one stream format).
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass
+from fractions import Fraction
+from pathlib import Path
+
+import av
+import numpy as np
+
+TOLERANCE_S = 1e-4  # LeRobot's tolerance_s default, for loading and training alike
+COPYABLE_CODECS = ("av1", "h264", "hevc", "mpeg4", "vp9")
+
+
+class VideoDefect(Exception):
+    """The episode's video cannot give its rows' frames (the message says why)."""
+
+
+@dataclass(frozen=True)
+class StreamFormat:
+    codec: str
+    width: int
+    height: int
+    pix_fmt: str
+    reorders: bool  # B-frames: decode order differs from presentation order
+    extradata: str  # hash of the codec's global header: equal streams join by packet copy
+
+    def copy_refusal(self) -> str | None:
+        if self.codec not in COPYABLE_CODECS:
+            return f"codec {self.codec} is not one LeRobot's decoders are known to read"
+        if self.pix_fmt != "yuv420p":
+            return f"pixel format {self.pix_fmt}, not yuv420p"
+        if self.reorders:
+            return "the stream reorders frames (B-frames)"
+        return None
+
+
+def probe(path: Path) -> StreamFormat:
+    try:
+        with av.open(str(path)) as c:
+            s = c.streams.video[0]
+            cc = s.codec_context
+            extra = bytes(cc.extradata or b"")
+            return StreamFormat(cc.codec.name if cc.codec.name != "libdav1d" else "av1", s.width, s.height,
+                                str(cc.pix_fmt), bool(cc.has_b_frames), hashlib.sha1(extra).hexdigest())
+    except (av.FFmpegError, OSError, IndexError) as exc:
+        raise VideoDefect(f"{path}: cannot open video ({exc})") from None
+
+
+def _picks(times: np.ndarray, targets: np.ndarray, path: Path) -> np.ndarray:
+    """Index into `times` (sorted seconds) of the frame LeRobot would return for each target."""
+    pos = np.clip(np.searchsorted(times, targets), 1, max(1, len(times) - 1))
+    if len(times) == 1:
+        pos = np.zeros(len(targets), dtype=np.int64)
+    else:
+        left = times[pos - 1]
+        pos = np.where(np.abs(targets - left) <= np.abs(times[pos] - targets), pos - 1, pos)
+    miss = np.nonzero(np.abs(times[pos] - targets) > TOLERANCE_S)[0] if len(times) else np.arange(len(targets))
+    if miss.size:
+        k = int(miss[0])
+        have = f"nearest frame at {times[pos[k]]:.4f}s" if len(times) else "no frames"
+        raise VideoDefect(f"{path}: no frame within {TOLERANCE_S}s of row {k} (t={targets[k]:.4f}s; {have})")
+    return pos
+
+
+def _window_packets(c, s, start: float, end: float) -> list:
+    """Packets with pts in [start, end] seconds (presentation order equals decode order here)."""
+    c.seek(max(0, int(start / s.time_base) - 1), stream=s, backward=True, any_frame=False)
+    out = []
+    for p in c.demux(s):
+        if p.pts is None:
+            continue
+        t = float(p.pts * s.time_base)
+        if t > end:
+            break
+        if t >= start:
+            out.append(p)
+    return out
+
+
+def copy_episode(path: Path, start: float, timestamps: np.ndarray, fps: int, out: Path) -> None:
+    """Write the episode's frames as a 0-based mp4 at k / fps, by packet copy."""
+    targets = start + np.asarray(timestamps, dtype=np.float64)
+    slack = TOLERANCE_S * 2
+    try:
+        with av.open(str(path)) as c:
+            s = c.streams.video[0]
+            packets = _window_packets(c, s, float(targets[0]) - slack, float(targets[-1]) + slack)
+            times = np.array([float(p.pts * s.time_base) for p in packets])
+            if len(times) > 1 and np.any(np.diff(times) <= 0):
+                raise VideoDefect(f"{path}: packets out of presentation order between {targets[0]:.3f}s and "
+                                  f"{targets[-1]:.3f}s (cannot be copied)")
+            picks = _picks(times, targets, path)
+            if not np.array_equal(picks, np.arange(picks[0], picks[0] + len(picks))):
+                raise VideoDefect(f"{path}: the rows' frames are not one run of consecutive frames")
+            chosen = [packets[i] for i in picks]
+            if not chosen[0].is_keyframe:
+                raise VideoDefect(f"{path}: the episode's first frame (t={targets[0]:.4f}s) is not a keyframe")
+            with av.open(str(out), "w", options={"movflags": "faststart"}) as o:
+                ostream = o.add_stream_from_template(s, opaque=True)
+                ostream.time_base = Fraction(1, fps)
+                for k, p in enumerate(chosen):
+                    p.stream = ostream
+                    p.time_base = Fraction(1, fps)
+                    p.pts, p.dts, p.duration = k, k, 1
+                    o.mux(p)
+    except av.FFmpegError as exc:
+        raise VideoDefect(f"{path}: cannot copy the episode's packets ({exc})") from None
+
+
+def decode_all(path: Path) -> np.ndarray:
+    """Every frame of a (small, 0-based) mp4 as uint8 [T, H, W, 3] RGB."""
+    with av.open(str(path)) as c:
+        return np.stack([f.to_ndarray(format="rgb24") for f in c.decode(c.streams.video[0])])
+
+
+def decode_episode(path: Path, start: float, timestamps: np.ndarray) -> np.ndarray:
+    """The frame LeRobot would return for each row, decoded: uint8 [T, H, W, 3] RGB."""
+    targets = start + np.asarray(timestamps, dtype=np.float64)
+    slack = TOLERANCE_S * 2
+    try:
+        with av.open(str(path)) as c:
+            s = c.streams.video[0]
+            c.seek(max(0, int((targets[0] - slack) / s.time_base) - 1), stream=s, backward=True, any_frame=False)
+            times, frames = [], []
+            for f in c.decode(s):
+                if f.pts is None:
+                    continue
+                t = float(f.pts * s.time_base)
+                if t > targets[-1] + slack:
+                    break
+                if t >= targets[0] - slack:
+                    times.append(t)
+                    frames.append(f.to_ndarray(format="rgb24"))
+    except av.FFmpegError as exc:
+        raise VideoDefect(f"{path}: cannot decode ({exc})") from None
+    order = np.argsort(times)
+    picks = _picks(np.asarray(times)[order], targets, path)
+    return np.stack([frames[order[i]] for i in picks])
