@@ -125,6 +125,9 @@ def convert_episode(plan: DatasetPlan, ep: SourceEpisode, writer: DatasetWriter,
     work.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix=".segments-", dir=work) as tmp:
         try:
+            for src_key, ref in ep.videos.items():
+                if src_key in plan.features.cameras.values() and not ref.path.exists():
+                    raise EpisodeSkip(f"episode {ep.index}: {src_key}: video {ref.path} is missing")
             for canon, fmt in plan.copy_formats.items():
                 got = video_copy.probe(ep.videos[plan.features.source_of[canon]].path)
                 if got != fmt:
@@ -221,8 +224,8 @@ def run_lerobot(src: str | Path, store: str | Path, opt: LeRobotOptions) -> dict
     for d in report["datasets"]:
         print(f"{d['name']}: {d['episodes']} episodes, {d['frames']} frames ({d['frames_per_second']} frames/s); "
               f"{len(d['skipped'])} skipped")
-        for key in d["generated_names"]:
-            print(f"  {key}: no usable names in info.json; generated {key}_0..")
+        for key, names in d["generated_names"].items():
+            print(f"  {key}: no usable names in info.json; named {names}")
         for key, why in d["dropped"].items():
             print(f"  dropped {key}: {why}")
         for s in d["skipped"]:

@@ -93,7 +93,7 @@ class FeaturePlan:
     source_of: dict[str, str] = field(default_factory=dict)  # canonical key -> source key
     views: dict[str, dict] = field(default_factory=dict)  # source camera key -> {view, why}
     dropped: dict[str, str] = field(default_factory=dict)  # source key -> reason
-    generated_names: list[str] = field(default_factory=list)
+    generated_names: dict[str, str] = field(default_factory=dict)  # source key -> the names given
 
     @property
     def cameras(self) -> dict[str, str]:
@@ -145,7 +145,7 @@ def plan_features(src: LeRobotSource, overrides: dict[str, str | None]) -> Featu
         if names is None and shape != [1]:
             stem = canonical.split(".")[-1]
             names = [f"{stem}_{i}" for i in range(shape[0])]
-            plan.generated_names.append(key)
+            plan.generated_names[key] = f"{stem}_0..{stem}_{shape[0] - 1}"
         plan.features[canonical] = {"dtype": out_dtype, "shape": shape, "names": names if shape != [1] or names else None}
     if not plan.cameras and "observation.state" not in plan.features:
         raise SourceError(f"{src.root / 'meta/info.json'}: no camera and no state feature to convert")

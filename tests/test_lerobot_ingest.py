@@ -1,0 +1,153 @@
+"""`convert lerobot`: LeRobot v2.0 / v2.1 / v3.0 datasets, generated from real info.json
+structures, become store datasets holding the same frames, values and tasks."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import av
+import numpy as np
+import pytest
+
+from helpers import psnr
+from lerobot_fixtures import TASKS, write_lerobot
+from converters.lerobot.convert import LeRobotOptions, run_lerobot
+from lola_data.store import Store, validate_dataset
+
+LENGTHS = [8, 6, 7]
+STRUCTURES = {
+    "v2.0_physical-intelligence_libero.json": {"observation.images.primary": "image",
+                                               "observation.images.wrist": "wrist_image"},
+    "v2.0_aloha_realman.json": {"observation.images.top": "observation.images.cam_high",
+                                "observation.images.secondary": "observation.images.cam_low",
+                                "observation.images.wrist_left": "observation.images.cam_left_wrist",
+                                "observation.images.wrist_right": "observation.images.cam_right_wrist"},
+    "v2.1_piper-pi05.json": {"observation.images.primary": "image", "observation.images.wrist": "wrist_image"},
+    "v2.1_so101-round4.json": {"observation.images.primary": "observation.images.global",
+                               "observation.images.wrist": "observation.images.wrist"},
+    "v2.1_unitree-g1.json": {"observation.images.top": "observation.images.cam_high"},
+    "v3.0_so100-follower.json": {"observation.images.primary": "observation.images.front"},
+}
+STATE_KEY = {"v2.0_physical-intelligence_libero.json": ("state", "actions"), "v2.1_piper-pi05.json": ("state", "actions")}
+
+
+def _convert(tmp_path: Path, structure: str, **kw) -> tuple[dict, dict, Path]:
+    src = tmp_path / "src" / structure.removesuffix(".json")
+    expected = write_lerobot(src, structure, LENGTHS, defects=kw.pop("defects", None), bframes=kw.pop("bframes", False))
+    report = run_lerobot(src, tmp_path / "store", LeRobotOptions(progress=False, cache=False, **kw))
+    return expected, report["datasets"][0], tmp_path / "store" / report["datasets"][0]["name"]
+
+
+def _decode_file(path: Path) -> np.ndarray:
+    with av.open(str(path)) as c:
+        return np.stack([f.to_ndarray(format="rgb24") for f in c.decode(c.streams.video[0])])
+
+
+def _source_video(src: Path, info: dict, key: str, episode: int) -> np.ndarray:
+    if info["codebase_version"] == "v3.0":
+        frames = _decode_file(src / info["video_path"].format(video_key=key, chunk_index=0, file_index=0))
+        start = sum(LENGTHS[:episode])
+        return frames[start:start + LENGTHS[episode]]
+    return _decode_file(src / info["video_path"].format(episode_chunk=0, video_key=key, episode_index=episode))
+
+
+@pytest.mark.parametrize("structure", list(STRUCTURES))
+def test_every_version_converts_with_same_frames_values_and_tasks(tmp_path, structure):
+    expected, rep, root = _convert(tmp_path, structure)
+    assert validate_dataset(root)["episodes"] == len(LENGTHS)
+    assert rep["skipped"] == []
+    r = Store(root.parent).open(root.name)
+    assert r.fps == int(expected["info"]["fps"]) and r.tasks == TASKS
+    state_src, action_src = STATE_KEY.get(structure, ("observation.state", "action"))
+    cameras = STRUCTURES[structure]
+    assert {k for k in r.features.video_keys + r.features.image_keys} == set(cameras)
+    src = tmp_path / "src" / structure.removesuffix(".json")
+    for e, values in enumerate(expected["episodes"]):
+        got = r.frames(e)
+        np.testing.assert_array_equal(got["observation.state"], values[state_src])
+        np.testing.assert_array_equal(got["action"], values[action_src])
+        assert [r.tasks[t] for t in got["task_index"]] == expected["tasks"][e]
+        for canonical, source_key in cameras.items():
+            if r.features[canonical].dtype == "image":
+                np.testing.assert_array_equal(got[canonical], values[source_key])  # PNG: lossless
+            else:  # packet copy: the very bitstream, so the very decoded frames
+                ours = r.video_frames(e, canonical, np.arange(LENGTHS[e]))
+                np.testing.assert_array_equal(ours, _source_video(src, expected["info"], source_key, e))
+    for extra in ("observation.velocity", "observation.effort"):
+        if extra in expected["episodes"][0]:
+            np.testing.assert_array_equal(r.frames(1)[extra], expected["episodes"][1][extra])
+    source = json.loads((root / "lola" / "source.json").read_text())
+    assert source["codebase_version"] == expected["info"]["codebase_version"]
+    assert {s: v["view"] for s, v in source["views"].items()} == {s: c.rsplit(".", 1)[1] for c, s in cameras.items()}
+
+
+def test_names_are_normalized_or_generated_on_the_record(tmp_path):
+    _, rep, root = _convert(tmp_path, "v2.0_aloha_realman.json")
+    r = Store(root.parent).open(root.name)
+    assert r.features["observation.state"].names[:2] == ["right_waist", "right_shoulder"]  # [[...]] flattened
+    assert len(r.features["observation.effort"].names) == 14
+    assert rep["generated_names"] == {}
+    _, rep, root = _convert(tmp_path / "libero", "v2.0_physical-intelligence_libero.json")
+    r = Store(root.parent).open(root.name)
+    assert r.features["observation.state"].names == [f"state_{i}" for i in range(8)]  # ["state"] is not 8 names
+    assert r.features["action"].names == [f"action_{i}" for i in range(7)]
+    assert rep["generated_names"] == {"state": "state_0..state_7", "actions": "action_0..action_6"}
+
+
+def test_defects_are_skipped_with_reasons_and_the_rest_converted(tmp_path):
+    for defect, episode, words in [("gap", 1, "a gap of"), ("backwards", 2, "do not increase"),
+                                   ("missing_video", 0, "is missing"), ("nan", 1, "NaN")]:
+        _, rep, root = _convert(tmp_path / defect, "v2.1_so101-round4.json", defects={defect: episode})
+        assert [s["key"] for s in rep["skipped"]] == [f"{episode:012d}"], defect
+        assert words in rep["skipped"][0]["reason"] and f"episode {episode}" in rep["skipped"][0]["reason"]
+        assert validate_dataset(root)["episodes"] == len(LENGTHS) - 1
+        ledger = [json.loads(x)["source_episode_index"] for x in (root / "lola" / "lerobot_episodes.jsonl").read_text().splitlines()]
+        assert ledger == [e for e in range(len(LENGTHS)) if e != episode]
+
+
+def test_bframe_streams_are_reencoded_and_the_report_says_so(tmp_path):
+    expected, rep, root = _convert(tmp_path, "v2.1_unitree-g1.json", bframes=True)
+    assert rep["video"]["observation.images.top"].startswith("re-encoded (the stream reorders frames")
+    r = Store(root.parent).open(root.name)
+    for e in range(len(LENGTHS)):
+        ours = r.video_frames(e, "observation.images.top", np.arange(LENGTHS[e]))
+        assert psnr(ours, expected["episodes"][e]["observation.images.cam_high"]) > 30
+
+
+def test_views_file_renames_and_drops_cameras_on_the_record(tmp_path):
+    views = tmp_path / "views.yaml"
+    views.write_text("global: secondary\nobservation.images.wrist: null\n")
+    _, rep, root = _convert(tmp_path, "v2.1_so101-round4.json", views=views)
+    r = Store(root.parent).open(root.name)
+    assert r.features.video_keys == ["observation.images.secondary"]
+    assert rep["dropped"] == {"observation.images.wrist": "camera dropped by the --views file"}
+    assert rep["views"]["observation.images.global"] == {"view": "secondary", "why": "override"}
+
+
+def test_rerun_resumes_and_adds_only_missing_episodes(tmp_path):
+    src = tmp_path / "src" / "so101"
+    write_lerobot(src, "v2.1_so101-round4.json", LENGTHS)
+    store = tmp_path / "store"
+    run_lerobot(src, store, LeRobotOptions(progress=False, cache=False, episodes=[0, 2]))
+    rep = run_lerobot(src, store, LeRobotOptions(progress=False, cache=False))
+    assert rep["datasets"][0]["episodes"] == 1  # only episode 1 was new
+    r = Store(store).open("so101")
+    keys = [json.loads(x)["source_episode_index"] for x in (store / "so101" / "lola" / "lerobot_episodes.jsonl").read_text().splitlines()]
+    assert r.num_episodes == 3 and sorted(keys) == [0, 1, 2]
+
+
+def _cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "lola_data.cli", *args], capture_output=True, text=True, timeout=120)
+
+
+def test_cli_errors_are_one_line(tmp_path):
+    p = _cli("convert", "lerobot", str(tmp_path), "--out", str(tmp_path / "store"))
+    assert p.returncode == 1 and p.stderr.count("\n") == 1 and "no LeRobot dataset here" in p.stderr
+    bad = tmp_path / "old"
+    (bad / "meta").mkdir(parents=True)
+    (bad / "meta" / "info.json").write_text(json.dumps({"codebase_version": "v1.6", "fps": 10, "features": {}}))
+    p = _cli("convert", "lerobot", str(bad), "--out", str(tmp_path / "store"))
+    assert p.returncode == 1 and "codebase_version 'v1.6'" in p.stderr and "Traceback" not in p.stderr
