@@ -118,6 +118,22 @@ def _add_convert_lerobot(conv) -> None:
     c.set_defaults(func=_convert_lerobot)
 
 
+def _export(args: argparse.Namespace) -> None:
+    from lola_data.export import export_lerobot_v21
+
+    r = export_lerobot_v21(args.dataset, args.out)
+    print(f"exported {r['episodes']} episodes, {r['frames']} frames, {r['videos']} videos as LeRobot v2.1 "
+          f"(+ meta/modality.json) -> {r['out']}")
+
+
+def _add_export(sub) -> None:
+    s = sub.add_parser("export", help="write a store dataset in another format (LeRobot v2.1 for openpi and GR00T)")
+    s.add_argument("dataset", help="STORE/<dataset>")
+    s.add_argument("--format", required=True, choices=["lerobot-v2.1"])
+    s.add_argument("--out", required=True, help="a new folder")
+    s.set_defaults(func=_export)
+
+
 def _teleop_record(args: argparse.Namespace) -> None:
     from teleop.inputs import open_input
     from teleop.mapping import TeleopConfig
@@ -293,6 +309,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_convert_lerobot(conv)
 
     _add_mix(sub)
+    _add_export(sub)
     _add_cache(sub)
     _add_bench(sub)
 

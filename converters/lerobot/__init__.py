@@ -2,6 +2,6 @@
 
 Modules: `source` (the three on-disk layouts behind one episode list), `features` (source
 features -> canonical ones: view names, state/action keys, normalized `names`), `views.yaml`
-(the default camera-name table), `video_copy` (episode streams cut out by packet copy, or
-decoded for re-encoding), `episode` (one episode's checks and columns), `convert` (the run).
+(the default camera-name table), `episode` (one episode's checks and columns), `convert` (the
+run). Episode streams are cut out of LeRobot mp4s by `lola_data.store.video_copy`.
 """

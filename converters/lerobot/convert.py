@@ -4,7 +4,7 @@ SRC is one LeRobot dataset folder (meta/info.json at its top) or a folder of the
 levels down, as a hub cache lays out `owner/name`); each becomes the store dataset named by
 `--name` (one dataset only) or by its folder. One job per episode, keyed by the source episode
 index, so a re-run skips what is sealed or staged, and on Ray the jobs of every dataset run
-together. Each camera is packet-copied when its stream allows (see video_copy.py) and
+together. Each camera is packet-copied when its stream allows (lola_data/store/video_copy.py) and
 re-encoded otherwise; the report (STORE/.reports/) says which, with the feature and view
 mapping, generated names, and every skipped episode with its reason. The mapping is also
 kept in the dataset's `lola/source.json`, per-episode notes in `lola/lerobot_episodes.jsonl`.
@@ -20,7 +20,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from converters.lerobot import video_copy
+from lola_data.store import video_copy
 from converters.lerobot.episode import EpisodeSkip, load_episode
 from converters.lerobot.features import FeaturePlan, load_view_overrides, plan_features
 from converters.lerobot.source import LeRobotSource, SourceEpisode, SourceError, find_datasets

@@ -20,7 +20,7 @@ import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
-from converters.lerobot import video_copy
+from lola_data.store import video_copy
 from converters.lerobot.features import FeaturePlan
 from converters.lerobot.source import SourceEpisode
 

@@ -1,4 +1,5 @@
-"""An episode's camera stream out of a LeRobot mp4: packets copied, or frames decoded.
+"""An episode's camera stream out of a LeRobot mp4 (any version, ours included): packets
+copied, or frames decoded. Used by `convert lerobot`, `export` and `edit`.
 
 LeRobot places row k of an episode at `from_timestamp + timestamp_k` in the camera's file and
 accepts the frame whose pts is within `TOLERANCE_S` of it; both paths below pick frames the
