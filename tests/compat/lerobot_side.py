@@ -2,6 +2,7 @@
 
     python lerobot_side.py load ROOT OUT.npz DELTAS_JSON   # read a store with LeRobotDataset
     python lerobot_side.py write ROOT OUT.npz              # write a dataset with LeRobot's writer
+    python lerobot_side.py convert21 ROOT OUT.npz          # LeRobot's own v2.1 -> v3.0 script, then `load`
 
 `load` saves every frame as LeRobot returns it (images as uint8 HWC), the windows and `_is_pad`
 masks for the given delta_timestamps, and every warning LeRobot logged while loading.
@@ -94,5 +95,13 @@ def write(root: str, out: str) -> None:
     np.savez(out, **{k: np.stack(v) if k != "task" else np.array(v) for k, v in truth.items()})
 
 
+def convert21(root: str, out: str) -> None:
+    """Convert a local v2.1 dataset in place with LeRobot's script (no hub), then load it."""
+    from lerobot.scripts.convert_dataset_v21_to_v30 import convert_dataset
+
+    convert_dataset("local/v21", root=root, push_to_hub=False)
+    load(root, out, "{}")
+
+
 if __name__ == "__main__":
-    {"load": load, "write": write}[sys.argv[1]](*sys.argv[2:])
+    {"load": load, "write": write, "convert21": convert21}[sys.argv[1]](*sys.argv[2:])
