@@ -3,6 +3,7 @@
     python lerobot_side.py load ROOT OUT.npz DELTAS_JSON   # read a store with LeRobotDataset
     python lerobot_side.py write ROOT OUT.npz              # write a dataset with LeRobot's writer
     python lerobot_side.py convert21 ROOT OUT.npz          # LeRobot's own v2.1 -> v3.0 script, then `load`
+    python lerobot_side.py hf_parquet ROOT OUT.npz         # HF `datasets.load_dataset("parquet")` on data/
 
 `load` saves every frame as LeRobot returns it (images as uint8 HWC), the windows and `_is_pad`
 masks for the given delta_timestamps, and every warning LeRobot logged while loading.
@@ -103,5 +104,23 @@ def convert21(root: str, out: str) -> None:
     load(root, out, "{}")
 
 
+def hf_parquet(root: str, out: str) -> None:
+    """Plain Hugging Face `datasets` on a dataset's frames: feature types and every column."""
+    import glob
+
+    import datasets
+
+    files = sorted(glob.glob(f"{root}/data/*/*.parquet"))
+    ds = datasets.load_dataset("parquet", data_files=files, split="train", cache_dir=f"{out}.cache")
+    types = {k: repr(v) for k, v in ds.features.items()}
+    cols: dict[str, np.ndarray] = {}
+    for k, v in ds.features.items():
+        if isinstance(v, datasets.Image):
+            cols[k] = np.stack([np.asarray(img.convert("RGB")) for img in ds[k]])
+        else:
+            cols[k] = np.asarray(ds[k])
+    np.savez(out, types=np.array(json.dumps(types)), **cols)
+
+
 if __name__ == "__main__":
-    {"load": load, "write": write, "convert21": convert21}[sys.argv[1]](*sys.argv[2:])
+    {"load": load, "write": write, "convert21": convert21, "hf_parquet": hf_parquet}[sys.argv[1]](*sys.argv[2:])
