@@ -134,6 +134,55 @@ def _add_export(sub) -> None:
     s.set_defaults(func=_export)
 
 
+def _int_list(text: str, flag: str) -> list[int]:
+    try:
+        return [int(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise LolaDataError(f"{flag} takes comma-separated episode indices, got {text!r}") from None
+
+
+def _edit(args: argparse.Namespace) -> None:
+    from lola_data import edit
+
+    root = Path(args.dataset)
+    if args.op == "delete-episodes":
+        r = edit.delete_episodes(root, _int_list(args.episodes, "delete-episodes"))
+    elif args.op == "recompute-stats":
+        r = edit.recompute_stats(root)
+    elif args.op == "rename-view":
+        r = edit.rename_view(root, args.old, args.new)
+    elif args.op == "split":
+        names = tuple(args.names.split(",")) if args.names else None
+        if names is not None and len(names) != 2:
+            raise LolaDataError(f"split --names takes two names, got {args.names!r}")
+        r = edit.split(root, fraction=args.fraction, names=names,
+                       episodes=_int_list(args.episodes, "--episodes") if args.episodes else None)
+    else:
+        r = edit.merge([root] + [Path(p) for p in args.others], args.into)
+    print(" ".join(f"{k}={v}" for k, v in r.items()))
+    print("the sampling cache of a changed dataset is gone: `lola-data cache build STORE` rebuilds it")
+
+
+def _add_edit(sub) -> None:
+    s = sub.add_parser("edit", help="change a store dataset atomically (delete, split, merge, stats, views)")
+    s.add_argument("dataset", help="STORE/<dataset>")
+    ops = s.add_subparsers(dest="op", required=True)
+    o = ops.add_parser("delete-episodes", help="remove episodes (indices renumbered)")
+    o.add_argument("episodes", help="comma-separated episode indices")
+    ops.add_parser("recompute-stats", help="re-derive every per-episode and global stat from the frames")
+    o = ops.add_parser("rename-view", help="rename a camera (observation.images.OLD -> NEW)")
+    o.add_argument("old")
+    o.add_argument("new")
+    o = ops.add_parser("split", help="two new datasets: the first fraction (or listed) episodes, and the rest")
+    o.add_argument("--fraction", type=float)
+    o.add_argument("--episodes", help="comma-separated indices for the first part")
+    o.add_argument("--names", help="the two new datasets' names (default <dataset>_a,<dataset>_b)")
+    o = ops.add_parser("merge", help="a new dataset with every episode of this and the others (same schema)")
+    o.add_argument("others", nargs="+", help="STORE/<dataset> ...")
+    o.add_argument("--into", required=True, help="the new dataset's name")
+    s.set_defaults(func=_edit)
+
+
 def _teleop_record(args: argparse.Namespace) -> None:
     from teleop.inputs import open_input
     from teleop.mapping import TeleopConfig
@@ -310,6 +359,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     _add_mix(sub)
     _add_export(sub)
+    _add_edit(sub)
     _add_cache(sub)
     _add_bench(sub)
 
