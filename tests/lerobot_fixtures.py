@@ -79,9 +79,14 @@ def _hf_type(spec: dict) -> dict:
 
 
 def write_lerobot(root: Path, structure: str, lengths: list[int], *, size: tuple[int, int] = (24, 32),
-                  bframes: bool = False, defects: dict | None = None) -> dict:
-    """Write a dataset; returns {"info", "episodes": [{key: values [T, ...]}], "tasks": [[per frame]]}."""
+                  bframes: bool = False, defects: dict | None = None, extra_cameras: tuple[str, ...] = ()) -> dict:
+    """Write a dataset; returns {"info", "episodes": [{key: values [T, ...]}], "tasks": [[per frame]]}.
+
+    `extra_cameras`: more cameras like the structure's first visual one (same dtype and info)."""
     info = info_structure(structure)
+    first_cam = next(v for v in info["features"].values() if v["dtype"] in ("image", "video"))
+    for key in extra_cameras:
+        info["features"][key] = json.loads(json.dumps(first_cam))
     version, fps = info["codebase_version"], int(info["fps"])
     defects = defects or {}
     feats = info["features"]
