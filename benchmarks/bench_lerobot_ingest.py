@@ -33,7 +33,7 @@ def convert(src: Path, store: Path, *extra: str) -> dict:
     report = json.loads(Path(proc.stdout.split("report: ")[1].split()[0]).read_text())
     d = report["datasets"][0]
     size = sum(p.stat().st_size for p in (store / "bench" / "videos").rglob("*.mp4"))
-    return {"episodes": d["episodes"], "frames": d["frames"], "seconds": report["seconds"],
+    return {"episodes": d["episodes"], "frames": d["frames"], "seconds": d["seconds"],
             "video": sorted(set(m.split(" (")[0] for m in d["video"].values())), "mib": size / 2**20}
 
 

@@ -151,3 +151,25 @@ def test_cli_errors_are_one_line(tmp_path):
     (bad / "meta" / "info.json").write_text(json.dumps({"codebase_version": "v1.6", "fps": 10, "features": {}}))
     p = _cli("convert", "lerobot", str(bad), "--out", str(tmp_path / "store"))
     assert p.returncode == 1 and "codebase_version 'v1.6'" in p.stderr and "Traceback" not in p.stderr
+
+
+def test_many_datasets_on_ray_survive_a_killed_worker_and_match_in_process(tmp_path, monkeypatch):
+    from converters.ray_pool import KILL_ONCE_ENV
+
+    src = tmp_path / "hub"
+    write_lerobot(src / "lab" / "so101", "v2.1_so101-round4.json", LENGTHS)
+    write_lerobot(src / "lab" / "so100", "v3.0_so100-follower.json", LENGTHS)
+    local = run_lerobot(src, tmp_path / "local", LeRobotOptions(progress=False, cache=False))
+    marker = tmp_path / "killed"
+    monkeypatch.setenv(KILL_ONCE_ENV, str(marker))
+    report = run_lerobot(src, tmp_path / "ray", LeRobotOptions(progress=False, cache=False, ray=True, workers=2))
+    assert marker.exists()  # a worker really died after staging an episode
+    assert [d["name"] for d in report["datasets"]] == [d["name"] for d in local["datasets"]] == ["so100", "so101"]
+    for name in ("so100", "so101"):
+        a, b = Store(tmp_path / "ray").open(name), Store(tmp_path / "local").open(name)
+        assert validate_dataset(a.root)["episodes"] == len(LENGTHS)
+        for e, n in enumerate(LENGTHS):
+            for key, value in b.frames(e).items():
+                np.testing.assert_array_equal(a.frames(e)[key], value, err_msg=key)
+            for key in b.features.video_keys:
+                np.testing.assert_array_equal(a.video_frames(e, key, np.arange(n)), b.video_frames(e, key, np.arange(n)))

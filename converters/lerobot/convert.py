@@ -187,6 +187,7 @@ def run_lerobot(src: str | Path, store: str | Path, opt: LeRobotOptions) -> dict
         for key, mode in plan.video_modes.items():
             print(f"  {key}: {mode}")
     results: dict[str, list[EpisodeResult]] = {p.name: [] for p in plans}
+    spent: dict[str, float] = {}  # seconds per dataset (on Ray, datasets share the run's time)
     t0 = time.perf_counter()
     with tqdm(total=len(work), desc="lerobot", unit="ep", disable=not opt.progress) as bar:
         if opt.ray:
@@ -198,11 +199,13 @@ def run_lerobot(src: str | Path, store: str | Path, opt: LeRobotOptions) -> dict
                 seal(store, p.name, p.schema)  # tasks only stage: one seal per dataset, in key order
         else:
             for p in plans:
+                t1 = time.perf_counter()
                 with DatasetWriter(store, p.name, p.schema) as writer:
                     for plan, ep in work:
                         if plan is p:
                             results[p.name].append(convert_episode(p, ep, writer))
                             bar.update(1)
+                spent[p.name] = time.perf_counter() - t1
     seconds = time.perf_counter() - t0
     report = {"src": str(src), "store": str(store), "ray": opt.ray, "seconds": round(seconds, 3), "datasets": []}
     for p in plans:
@@ -210,10 +213,11 @@ def run_lerobot(src: str | Path, store: str | Path, opt: LeRobotOptions) -> dict
         res = results[p.name]
         done = [r for r in res if not r.skipped]
         frames = sum(r.frames for r in done)
+        took = spent.get(p.name, seconds)
         report["datasets"].append({
             "name": p.name, "source": str(p.root), "codebase_version": p.schema.source["codebase_version"],
             "episodes": sum(1 for r in done if r.frames), "frames": frames,
-            "frames_per_second": round(frames / seconds, 1) if seconds else None,
+            "seconds": round(took, 3), "frames_per_second": round(frames / took, 1) if took else None,
             "features": p.features.source_of, "views": p.features.views, "dropped": p.features.dropped,
             "generated_names": p.features.generated_names, "video": p.video_modes, "notes": p.notes,
             "skipped": [{"key": r.key, "reason": r.skipped} for r in res if r.skipped],
