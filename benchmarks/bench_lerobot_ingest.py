@@ -38,10 +38,9 @@ def convert(src: Path, store: Path, *extra: str) -> dict:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--episodes", type=int, default=50)
-    ap.add_argument("--frames", type=int, default=40)
-    ap.add_argument("--size", type=int, default=224)
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    for flag, default in (("--episodes", 50), ("--frames", 40), ("--size", 224)):
+        ap.add_argument(flag, type=int, default=default)
     ap.add_argument("--out", default="build/bench-lerobot")
     args = ap.parse_args()
     out = Path(args.out)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 import signal
+from dataclasses import dataclass
 from typing import Any, Callable, Iterable
 
 from lola_data.errors import LolaDataError
@@ -17,6 +18,17 @@ from lola_data.errors import LolaDataError
 # Fault injection for the kill tests: when set to a path that does not exist yet, the first task
 # to stage an episode creates it and SIGKILLs its own worker process.
 KILL_ONCE_ENV = "LOLA_DATA_TEST_KILL_WORKER_ONCE"
+
+
+@dataclass
+class RunOptions:
+    """How a converter runs: in-process or on Ray, with a progress bar, then the sampling cache."""
+
+    ray: bool = False
+    ray_address: str | None = None
+    workers: int = 2
+    progress: bool = True
+    cache: bool = True
 
 
 def maybe_die(*_: Any) -> None:

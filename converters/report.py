@@ -1,8 +1,10 @@
-"""Every converter's conversion report: `STORE/.reports/convert-<kind>-<time>.json`."""
+"""Every converter's conversion report: `STORE/.reports/convert-<kind>-<time>.json`, and the
+outcome of one episode that goes into it."""
 
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from lola_data.store.atomic import atomic_write_json
@@ -14,3 +16,13 @@ def write_report(store: Path, kind: str, report: dict) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_json(path, report)
     return path
+
+
+@dataclass
+class EpisodeResult:
+    """One source episode's outcome: written (frames), skipped (the reason) or already done."""
+
+    key: str
+    frames: int = 0
+    skipped: str | None = None
+    notes: list[str] = field(default_factory=list)

@@ -10,7 +10,7 @@ per-episode task name, scene text and sub-task segments go to the dataset's
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import av
@@ -19,7 +19,7 @@ from tqdm import tqdm
 from converters.agibot import vectors
 from converters.agibot.episode import EpisodeSkip, load_episode
 from converters.agibot.layout import CAMERAS, DEFAULT_CAMERAS, FPS, AgibotError, EpisodeRef, RawRelease
-from converters.report import write_report
+from converters.report import EpisodeResult, write_report
 from lola_data.cache import build_store_cache
 from lola_data.errors import LolaDataError
 from lola_data.store import DatasetSchema, DatasetWriter, FeatureSet
@@ -40,14 +40,6 @@ class AgibotOptions:
     workers: int = 2
     progress: bool = True
     cache: bool = True
-
-
-@dataclass
-class EpisodeResult:
-    key: str
-    frames: int = 0
-    skipped: str | None = None
-    notes: list[str] = field(default_factory=list)
 
 
 def schema_for(release: RawRelease, first: EpisodeRef, cameras: tuple[str, ...]) -> DatasetSchema:

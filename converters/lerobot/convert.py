@@ -24,7 +24,8 @@ from lola_data.store import video_copy
 from converters.lerobot.episode import EpisodeSkip, load_episode
 from converters.lerobot.features import FeaturePlan, load_view_overrides, plan_features
 from converters.lerobot.source import LeRobotSource, SourceEpisode, SourceError, find_datasets
-from converters.report import write_report
+from converters.ray_pool import RunOptions
+from converters.report import EpisodeResult, write_report
 from lola_data.cache import build_store_cache
 from lola_data.errors import LolaDataError
 from lola_data.store import DatasetSchema, DatasetWriter, FeatureSet, episode_key
@@ -36,16 +37,11 @@ META_FILE = "lerobot_episodes.jsonl"
 
 
 @dataclass
-class LeRobotOptions:
+class LeRobotOptions(RunOptions):
     name: str | None = None
     views: Path | None = None
     reencode: bool = False
     episodes: list[int] | None = None  # source episode indices to take (default: all)
-    ray: bool = False
-    ray_address: str | None = None
-    workers: int = 2
-    progress: bool = True
-    cache: bool = True
 
 
 @dataclass
@@ -57,14 +53,6 @@ class DatasetPlan:
     tasks: dict[int, str]
     copy_formats: dict[str, video_copy.StreamFormat]  # canonical key -> the stream every episode must share
     video_modes: dict[str, str] = field(default_factory=dict)
-    notes: list[str] = field(default_factory=list)
-
-
-@dataclass
-class EpisodeResult:
-    key: str
-    frames: int = 0
-    skipped: str | None = None
     notes: list[str] = field(default_factory=list)
 
 
