@@ -160,7 +160,8 @@ def _edit(args: argparse.Namespace) -> None:
     else:
         r = edit.merge([root] + [Path(p) for p in args.others], args.into)
     print(" ".join(f"{k}={v}" for k, v in r.items()))
-    print("the sampling cache of a changed dataset is gone: `lola-data cache build STORE` rebuilds it")
+    if args.op not in ("split", "merge"):
+        print("the edited dataset has no sampling cache now: `lola-data cache build STORE` rebuilds it")
 
 
 def _add_edit(sub) -> None:

@@ -18,6 +18,7 @@ import pytest
 
 from helpers import FPS, small_episode, small_features, write_dataset
 from lola_data import edit
+from lola_data.cli import main
 from lola_data.errors import LolaDataError
 from lola_data.store import DatasetReader, DatasetSchema, validate_dataset
 from lola_data.store import stats as st
@@ -163,3 +164,16 @@ def test_sigkill_during_an_in_place_edit_leaves_old_or_new(tmp_path):
         for e in range(3):
             np.testing.assert_array_equal(r.frames(e)["observation.state"], want[e])
     assert 5 in seen, seen  # some kills landed before the exchange
+
+
+def test_edit_cli_errors_are_one_line(tmp_path, capsys):
+    root = _dataset(tmp_path / "store", lengths=[4, 5])
+    for args, words in [(["delete-episodes", "0,9"], "no episode 9 (it has 2: 0..1)"),
+                        (["delete-episodes", "0,x"], "comma-separated episode indices"),
+                        (["split", "--fraction", "0.2"], "leaves one part empty"),
+                        (["rename-view", "nope", "top"], "no camera 'observation.images.nope'")]:
+        assert main(["edit", str(root), *args]) == 1
+        err = capsys.readouterr().err
+        assert words in err and err.count("\n") == 1, (args, err)
+    validate_dataset(root)
+    assert DatasetReader(root).num_episodes == 2

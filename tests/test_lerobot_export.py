@@ -4,8 +4,6 @@ read back by our own v2.1 ingest into the same frames and values."""
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
 import av
 import numpy as np
@@ -14,6 +12,7 @@ import pyarrow.parquet as pq
 from helpers import FPS, small_features, write_dataset
 from converters.lerobot.convert import LeRobotOptions, run_lerobot
 from converters.franka.convert import ACTION_NAMES, STATE_NAMES
+from lola_data.cli import main
 from lola_data.export import export_lerobot_v21
 from lola_data.export.modality import slices
 from lola_data.store import DatasetReader, DatasetSchema
@@ -78,10 +77,9 @@ def test_modality_json_slices_state_and_action_by_names(tmp_path):
                                             "gripper"]
 
 
-def test_export_refuses_an_existing_folder_in_one_line(tmp_path):
+def test_export_refuses_an_existing_folder_in_one_line(tmp_path, capsys):
     root = _store(tmp_path)
     (tmp_path / "taken").mkdir()
-    p = subprocess.run([sys.executable, "-m", "lola_data.cli", "export", str(root), "--format", "lerobot-v2.1",
-                        "--out", str(tmp_path / "taken")], capture_output=True, text=True, timeout=60)
-    assert p.returncode == 1 and p.stderr.strip().endswith("already exists (export writes a new folder)")
-    assert p.stderr.count("\n") == 1
+    assert main(["export", str(root), "--format", "lerobot-v2.1", "--out", str(tmp_path / "taken")]) == 1
+    err = capsys.readouterr().err
+    assert err.strip().endswith("already exists (export writes a new folder)") and err.count("\n") == 1

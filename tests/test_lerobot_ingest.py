@@ -4,8 +4,6 @@ structures, become store datasets holding the same frames, values and tasks."""
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import av
@@ -15,6 +13,7 @@ import pytest
 from helpers import psnr
 from lerobot_fixtures import TASKS, write_lerobot
 from converters.lerobot.convert import LeRobotOptions, run_lerobot
+from lola_data.cli import main
 from lola_data.store import Store, validate_dataset
 
 LENGTHS = [8, 6, 7]
@@ -139,18 +138,16 @@ def test_rerun_resumes_and_adds_only_missing_episodes(tmp_path):
     assert r.num_episodes == 3 and sorted(keys) == [0, 1, 2]
 
 
-def _cli(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "lola_data.cli", *args], capture_output=True, text=True, timeout=120)
-
-
-def test_cli_errors_are_one_line(tmp_path):
-    p = _cli("convert", "lerobot", str(tmp_path), "--out", str(tmp_path / "store"))
-    assert p.returncode == 1 and p.stderr.count("\n") == 1 and "no LeRobot dataset here" in p.stderr
+def test_cli_errors_are_one_line(tmp_path, capsys):
+    assert main(["convert", "lerobot", str(tmp_path), "--out", str(tmp_path / "store")]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "no LeRobot dataset here" in err
     bad = tmp_path / "old"
     (bad / "meta").mkdir(parents=True)
     (bad / "meta" / "info.json").write_text(json.dumps({"codebase_version": "v1.6", "fps": 10, "features": {}}))
-    p = _cli("convert", "lerobot", str(bad), "--out", str(tmp_path / "store"))
-    assert p.returncode == 1 and "codebase_version 'v1.6'" in p.stderr and "Traceback" not in p.stderr
+    assert main(["convert", "lerobot", str(bad), "--out", str(tmp_path / "store")]) == 1
+    err = capsys.readouterr().err
+    assert "codebase_version 'v1.6'" in err and err.count("\n") == 1
 
 
 def test_many_datasets_on_ray_survive_a_killed_worker_and_match_in_process(tmp_path, monkeypatch):

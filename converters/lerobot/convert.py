@@ -60,7 +60,7 @@ def dataset_name(root: Path) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", root.name).strip("._") or "lerobot"
 
 
-def _first_video(src: LeRobotSource, episodes: list[SourceEpisode], key: str) -> Path | None:
+def _first_video(episodes: list[SourceEpisode], key: str) -> Path | None:
     return next((e.videos[key].path for e in episodes if e.videos[key].path.exists()), None)
 
 
@@ -74,7 +74,7 @@ def plan_dataset(root: Path, name: str, opt: LeRobotOptions, episodes: list[Sour
         if specs[key]["dtype"] != "video":
             modes[key] = "image feature: PNG frames kept (lossless)"
             continue
-        first = _first_video(src, episodes, src_key)
+        first = _first_video(episodes, src_key)
         if opt.reencode:
             modes[key] = "re-encoded (--reencode)"
         elif first is None:
@@ -91,8 +91,10 @@ def plan_dataset(root: Path, name: str, opt: LeRobotOptions, episodes: list[Sour
                     "video.height": fmt.height, "video.width": fmt.width, "video.codec": fmt.codec,
                     "video.pix_fmt": fmt.pix_fmt, "video.fps": src.fps, "video.channels": 3,
                     "has_audio": False, "is_depth_map": False}}
-    ordered = [tasks[i] for i in sorted(tasks)]
-    notes = [] if sorted(tasks) == list(range(len(tasks))) else ["task indices renumbered 0..n-1 (the source's have gaps)"]
+    ordered = list(dict.fromkeys(tasks[i] for i in sorted(tasks)))
+    notes = []
+    if sorted(tasks) != list(range(len(tasks))) or len(ordered) != len(tasks):
+        notes.append("task indices renumbered 0..n-1 (the source's have gaps or repeat a task text)")
     source = {"converter": "converters.lerobot", "dataset": name, "source_path": str(root),
               "codebase_version": src.version, "source_robot_type": src.info.get("robot_type"),
               "features": {k: s for k, s in fplan.source_of.items()}, "views": fplan.views,
