@@ -20,7 +20,7 @@ from helpers import FPS, small_episode, small_features, write_dataset
 from lola_data import edit
 from lola_data.cli import main
 from lola_data.errors import LolaDataError
-from lola_data.store import DatasetReader, DatasetSchema, validate_dataset
+from lola_data.store import DatasetReader, DatasetSchema, VideoEncoding, validate_dataset
 from lola_data.store import stats as st
 from lola_data.store.seal import read_ledger
 
@@ -131,6 +131,10 @@ def test_merge_refuses_a_different_schema(tmp_path):
     write_dataset(store, "odd", DatasetSchema(fps=FPS + 5, features=small_features(), robot_type="x"), [4])
     with pytest.raises(LolaDataError, match="fps 15"):
         edit.merge([store / "ds", store / "odd"], "m")
+    h264 = DatasetSchema(fps=FPS, features=small_features(), robot_type="x", video=VideoEncoding(vcodec="libx264"))
+    write_dataset(store, "h264", h264, [4])
+    with pytest.raises(LolaDataError, match="re-encode one first"):
+        edit.merge([store / "ds", store / "h264"], "m")
 
 
 def _edit_proc(root: Path) -> subprocess.Popen:

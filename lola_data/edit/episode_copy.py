@@ -21,7 +21,7 @@ from lola_data.store import DatasetReader, DatasetSchema, DatasetWriter, Feature
 from lola_data.store import layout
 from lola_data.store.atomic import atomic_write
 from lola_data.store.seal import read_ledger
-from lola_data.store.video_copy import copy_episode, decode_all
+from lola_data.store.video_copy import copy_episode, decode_all, probe
 
 KEEP_OUT = ("cache", "episodes", "seals.jsonl", "source.json", "edit.json")  # rebuilt, never copied
 
@@ -57,12 +57,21 @@ def schema_of(root: Path, plan: CopyPlan, edit: dict) -> DatasetSchema:
 
 
 def check_same_schema(roots: Sequence[Path]) -> None:
+    """Same fps and features, and per camera one stream format: episodes of several datasets are
+    joined into one mp4 by packet copy, which only works for identical streams."""
     first = DatasetReader(roots[0])
+    formats = {k: probe(first.video_path(0, k)) for k in first.features.video_keys}
     for root in roots[1:]:
         other = DatasetReader(root)
         if other.fps != first.fps:
             raise StoreError(f"{root}: fps {other.fps}, {roots[0]} has {first.fps} (merge needs one rate)")
         first.features.check_same(other.features, str(root))
+        for key, fmt in formats.items():
+            got = probe(other.video_path(0, key))
+            if got != fmt:
+                raise StoreError(f"{root}: {key} is {got.codec} {got.width}x{got.height} with other codec settings than "
+                                 f"in {roots[0]} ({fmt.codec} {fmt.width}x{fmt.height}); re-encode one first "
+                                 "(`lola-data convert lerobot STORE/<dataset> --reencode --name NEW`)")
 
 
 def _episode(r: DatasetReader, e: int, rename: Mapping[str, str], work: Path) -> tuple[dict, list[str], dict]:

@@ -1,8 +1,9 @@
 """The store: LeRobot v3.0 datasets written atomically and read with random access.
 
 Modules, one concern each: `layout` (paths), `features` (schema as data), `stats`, `video`,
-`staging` (durable episodes), `seal` (atomic commit), `metadata` (meta/ files), `writer`,
-`reader`, `validate`, `summary` (inspect).
+`video_copy` (an episode's stream cut out of any LeRobot mp4 by packet copy), `staging` (durable
+episodes), `seal` (atomic commit), `metadata` (meta/ files), `writer`, `reader`, `validate`,
+`summary` (inspect).
 """
 
 from lola_data.store.features import Feature, FeatureSet
