@@ -4,17 +4,19 @@ structures, become store datasets holding the same frames, values and tasks."""
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import av
 import numpy as np
 import pytest
 
-from helpers import psnr
+from helpers import FPS, psnr, small_features, write_dataset
 from lerobot_fixtures import TASKS, write_lerobot
 from converters.lerobot.convert import LeRobotOptions, run_lerobot
+from converters.ray_pool import KILL_ONCE_ENV
 from lola_data.cli import main
-from lola_data.store import Store, validate_dataset
+from lola_data.store import DatasetSchema, Store, validate_dataset
 
 LENGTHS = [8, 6, 7]
 STRUCTURES = {
@@ -151,8 +153,6 @@ def test_cli_errors_are_one_line(tmp_path, capsys):
 
 
 def test_many_datasets_on_ray_survive_a_killed_worker_and_match_in_process(tmp_path, monkeypatch):
-    from converters.ray_pool import KILL_ONCE_ENV
-
     src = tmp_path / "hub"
     write_lerobot(src / "lab" / "so101", "v2.1_so101-round4.json", LENGTHS)
     write_lerobot(src / "lab" / "so100", "v3.0_so100-follower.json", LENGTHS)
@@ -170,3 +170,21 @@ def test_many_datasets_on_ray_survive_a_killed_worker_and_match_in_process(tmp_p
                 np.testing.assert_array_equal(a.frames(e)[key], value, err_msg=key)
             for key in b.features.video_keys:
                 np.testing.assert_array_equal(a.video_frames(e, key, np.arange(n)), b.video_frames(e, key, np.arange(n)))
+
+
+def test_v30_with_many_files_and_chunks_converts_equal(tmp_path):
+    schema = replace(DatasetSchema(fps=FPS, features=small_features(), robot_type="arm"), data_file_mb=0.003,
+                     video_file_mb=0.01, chunks_size=2)
+    write_dataset(tmp_path / "a", "many", schema, [6, 9, 4, 8, 7])
+    src = tmp_path / "a" / "many"
+    assert len(list(src.glob("videos/*/*/*.mp4"))) >= 3 and len(list(src.glob("data/*"))) >= 2
+    rep = run_lerobot(src, tmp_path / "b", LeRobotOptions(progress=False, cache=False))
+    assert rep["datasets"][0]["video"]["observation.images.primary"].startswith("packet copy")
+    a, b = Store(tmp_path / "a").open("many"), Store(tmp_path / "b").open("many")
+    assert a.tasks == b.tasks
+    for e in range(a.num_episodes):
+        for key, value in a.frames(e).items():
+            np.testing.assert_array_equal(b.frames(e)[key], value, err_msg=key)
+        n = a.episode(e).length
+        np.testing.assert_array_equal(b.video_frames(e, "observation.images.primary", np.arange(n)),
+                                      a.video_frames(e, "observation.images.primary", np.arange(n)))

@@ -12,7 +12,6 @@ import shutil
 import numpy as np
 import pytest
 
-from helpers import psnr
 from lerobot_fixtures import write_lerobot
 from converters.lerobot.convert import LeRobotOptions, run_lerobot
 from lola_data.export import export_lerobot_v21
@@ -25,7 +24,6 @@ CAMERAS = {  # structure -> (their camera key -> our camera key)
     "v2.1_piper-pi05.json": {"image": "observation.images.primary", "wrist_image": "observation.images.wrist"},
 }
 RENAMED = {"state": "observation.state", "actions": "action"}
-SAME_BITSTREAM_PSNR_DB = 60.0  # copied packets: identical up to the decoder's output conversion
 
 
 def _same_frames(theirs: dict, ours: dict, cameras: dict[str, str], values: tuple[str, ...]) -> None:
@@ -39,8 +37,7 @@ def _same_frames(theirs: dict, ours: dict, cameras: dict[str, str], values: tupl
         a, b = theirs[their_key], ours[our_key]
         if a.dtype != np.uint8:  # a camera key outside observation.images.: LeRobot's float CHW in [0, 1]
             a = np.clip(np.round(np.moveaxis(a, -3, -1) * 255.0), 0, 255).astype(np.uint8)
-        assert a.shape == b.shape
-        assert np.array_equal(a, b) or psnr(a, b) > SAME_BITSTREAM_PSNR_DB, their_key
+        np.testing.assert_array_equal(a, b, err_msg=their_key)  # copied packets: the same decoded frames
 
 
 @pytest.mark.parametrize("structure", sorted(CAMERAS))
@@ -82,5 +79,3 @@ def test_our_v21_export_converted_back_by_lerobot_equals_the_store_dataset(tmp_p
     direct = lerobot("load", str(store / "ds"), str(tmp_path / "direct.npz"), "{}", out=tmp_path / "direct.npz")
     cameras = {k: k for k in ("observation.images.primary", "observation.images.wrist")}
     _same_frames(back, direct, cameras, ("observation.state", "action"))
-    for key in cameras:
-        np.testing.assert_array_equal(back[key], direct[key])  # packet copy both ways: the same bitstream
