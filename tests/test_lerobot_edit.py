@@ -5,6 +5,7 @@ moment of an in-place edit leaves the old dataset or the new one."""
 from __future__ import annotations
 
 import json
+import os
 import random
 import shutil
 import signal
@@ -19,6 +20,7 @@ import pytest
 from helpers import FPS, small_episode, small_features, write_dataset
 from lola_data import edit
 from lola_data.cli import main
+from lola_data.edit.in_place import KILL_AT_ENV
 from lola_data.errors import LolaDataError
 from lola_data.store import DatasetReader, DatasetSchema, VideoEncoding, validate_dataset
 from lola_data.store import stats as st
@@ -137,9 +139,35 @@ def test_merge_refuses_a_different_schema(tmp_path):
         edit.merge([store / "ds", store / "h264"], "m")
 
 
-def _edit_proc(root: Path) -> subprocess.Popen:
+def _edit_proc(root: Path, kill_at: str | None = None) -> subprocess.Popen:
+    env = {k: v for k, v in os.environ.items() if k != KILL_AT_ENV}
+    if kill_at:
+        env[KILL_AT_ENV] = kill_at
     return subprocess.Popen([sys.executable, "-m", "lola_data.cli", "edit", str(root), "delete-episodes", "0,2"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
+
+
+def _expect_edited(root: Path) -> None:
+    r = DatasetReader(root)
+    assert r.num_episodes == 3
+    want = [small_episode(SCHEMA.features, 0, i, LENGTHS[i])[0]["observation.state"] for i in (1, 3, 4)]
+    for e in range(3):
+        np.testing.assert_array_equal(r.frames(e)["observation.state"], want[e])
+
+
+@pytest.mark.parametrize("step, visible", [("built", 5), ("exchanged", 3), ("discarding", 3)])
+def test_a_kill_at_each_step_of_the_swap_then_rerun_applies_the_edit_once(tmp_path, step, visible):
+    store = tmp_path / "store"
+    root = _dataset(store)
+    assert _edit_proc(root, kill_at=step).wait(timeout=120) == -signal.SIGKILL
+    validate_dataset(root)
+    assert DatasetReader(root).num_episodes == visible
+    p = _edit_proc(root)  # the same command again: finishes the edit, never applies it twice
+    assert p.wait(timeout=120) == 0, p.stderr.read().decode()
+    assert (b"applied=False" in p.stdout.read()) == (step != "built")
+    _expect_edited(root)
+    assert not list(store.glob(".edit-ds*"))
+    assert not (store / ".edit-ds").exists()
 
 
 def test_sigkill_during_an_in_place_edit_leaves_old_or_new(tmp_path):
@@ -162,11 +190,8 @@ def test_sigkill_during_an_in_place_edit_leaves_old_or_new(tmp_path):
         seen.add(n)
         if n == 5 or (store / ".edit-ds").exists():  # not finished: the same command finishes it
             assert _edit_proc(root).wait(timeout=120) == 0
-        r = DatasetReader(root)
-        assert r.num_episodes == 3 and not (store / ".edit-ds").exists()
-        want = [small_episode(SCHEMA.features, 0, i, LENGTHS[i])[0]["observation.state"] for i in (1, 3, 4)]
-        for e in range(3):
-            np.testing.assert_array_equal(r.frames(e)["observation.state"], want[e])
+        assert not (store / ".edit-ds").exists(), trial
+        _expect_edited(root)
     assert 5 in seen, seen  # some kills landed before the exchange
 
 

@@ -98,7 +98,8 @@ def plan_dataset(root: Path, name: str, opt: LeRobotOptions, episodes: list[Sour
     source = {"converter": "converters.lerobot", "dataset": name, "source_path": str(root),
               "codebase_version": src.version, "source_robot_type": src.info.get("robot_type"),
               "features": {k: s for k, s in fplan.source_of.items()}, "views": fplan.views,
-              "dropped": fplan.dropped, "generated_names": fplan.generated_names, "video": modes,
+              "dropped": fplan.dropped, "generated_names": fplan.generated_names, "converted": fplan.converted,
+              "video": modes,
               "action_encoding": "as in the source LeRobot dataset (its format does not record one)",
               "episode_meta": f"lola/{META_FILE}"}
     schema = DatasetSchema(fps=src.fps, features=FeatureSet.from_dict(specs), robot_type=src.info.get("robot_type"),
@@ -209,7 +210,8 @@ def run_lerobot(src: str | Path, store: str | Path, opt: LeRobotOptions) -> dict
             "episodes": sum(1 for r in done if r.frames), "frames": frames,
             "seconds": round(took, 3), "frames_per_second": round(frames / took, 1) if took else None,
             "features": p.features.source_of, "views": p.features.views, "dropped": p.features.dropped,
-            "generated_names": p.features.generated_names, "video": p.video_modes, "notes": p.notes,
+            "generated_names": p.features.generated_names, "converted": p.features.converted,
+            "video": p.video_modes, "notes": p.notes,
             "skipped": [{"key": r.key, "reason": r.skipped} for r in res if r.skipped],
             "episode_notes": {r.key: r.notes for r in done if r.notes}})
         if opt.cache and (store / p.name / store_layout.INFO_PATH).exists():
@@ -222,6 +224,10 @@ def run_lerobot(src: str | Path, store: str | Path, opt: LeRobotOptions) -> dict
             print(f"  {key}: no usable names in info.json; named {names}")
         for key, why in d["dropped"].items():
             print(f"  dropped {key}: {why}")
+        for key, what in d["converted"].items():
+            print(f"  {key}: {what}")
+        for note in d["notes"]:
+            print(f"  note: {note}")
         for s in d["skipped"]:
             print(f"  skipped: {s['reason']}")
     print(f"report: {path}")

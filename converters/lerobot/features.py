@@ -94,6 +94,7 @@ class FeaturePlan:
     views: dict[str, dict] = field(default_factory=dict)  # source camera key -> {view, why}
     dropped: dict[str, str] = field(default_factory=dict)  # source key -> reason
     generated_names: dict[str, str] = field(default_factory=dict)  # source key -> the names given
+    converted: dict[str, str] = field(default_factory=dict)  # source key -> dtype change
 
     @property
     def cameras(self) -> dict[str, str]:
@@ -141,6 +142,8 @@ def plan_features(src: LeRobotSource, overrides: dict[str, str | None]) -> Featu
             plan.features[canonical] = {"dtype": "string", "shape": [1], "names": None}
             continue
         out_dtype = "float32" if canonical in ("observation.state", "action") else dtype
+        if out_dtype != dtype:
+            plan.converted[key] = f"{dtype} stored as {out_dtype} (the store's state and action dtype)"
         names = normalize_names(spec.get("names"), shape[0])
         if names is None and shape != [1]:
             stem = canonical.split(".")[-1]

@@ -87,6 +87,12 @@ class LeRobotSource:
 
     def tasks(self) -> dict[int, str]:
         """task_index -> task text."""
+        try:
+            return self._tasks()
+        except KeyError as exc:
+            raise SourceError(f"{self.root / 'meta'}: the tasks table has no {exc.args[0]!r}") from None
+
+    def _tasks(self) -> dict[int, str]:
         if self.version == "v3.0":
             path = self.root / "meta" / "tasks.parquet"
             try:
@@ -101,7 +107,11 @@ class LeRobotSource:
         return {int(r["task_index"]): r["task"] for r in rows}
 
     def episodes(self) -> list[SourceEpisode]:
-        return self._episodes_v3() if self.version == "v3.0" else self._episodes_v2()
+        try:
+            return self._episodes_v3() if self.version == "v3.0" else self._episodes_v2()
+        except KeyError as exc:
+            where = "meta/episodes/" if self.version == "v3.0" else "meta/episodes.jsonl"
+            raise SourceError(f"{self.root / where}: an episode row has no {exc.args[0]!r}") from None
 
     def _episodes_v2(self) -> list[SourceEpisode]:
         chunks = int(self.info.get("chunks_size", 1000))
