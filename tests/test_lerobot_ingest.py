@@ -4,6 +4,11 @@ structures, become store datasets holding the same frames, values and tasks."""
 from __future__ import annotations
 
 import json
+import random
+import signal
+import subprocess
+import sys
+import time
 from dataclasses import replace
 from pathlib import Path
 
@@ -188,3 +193,36 @@ def test_v30_with_many_files_and_chunks_converts_equal(tmp_path):
         n = a.episode(e).length
         np.testing.assert_array_equal(b.video_frames(e, "observation.images.primary", np.arange(n)),
                                       a.video_frames(e, "observation.images.primary", np.arange(n)))
+
+
+def _convert_proc(src: Path, store: Path) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "lola_data.cli", "convert", "lerobot", str(src), "--out", str(store),
+                             "--no-cache"], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+
+
+def test_sigkill_mid_conversion_then_rerun_gives_the_clean_result(tmp_path):
+    src = tmp_path / "src" / "so101"
+    lengths = [12, 9, 11, 10, 8, 12]
+    write_lerobot(src, "v2.1_so101-round4.json", lengths, size=(48, 64))
+    clean = tmp_path / "clean"
+    t0 = time.perf_counter()
+    assert _convert_proc(src, clean).wait(timeout=120) == 0
+    duration = time.perf_counter() - t0
+    rng = random.Random(3)
+    for trial in range(2):
+        store = tmp_path / f"t{trial}"
+        proc = _convert_proc(src, store)
+        time.sleep(rng.uniform(0.5, duration))
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+        if (store / "so101" / "meta" / "info.json").exists():
+            assert validate_dataset(store / "so101")["episodes"] <= len(lengths)
+        assert _convert_proc(src, store).wait(timeout=120) == 0
+        a, b = Store(store).open("so101"), Store(clean).open("so101")
+        assert a.num_episodes == len(lengths)
+        for e, n in enumerate(lengths):
+            for key, value in b.frames(e).items():
+                np.testing.assert_array_equal(a.frames(e)[key], value, err_msg=key)
+            np.testing.assert_array_equal(a.video_frames(e, "observation.images.wrist", np.arange(n)),
+                                          b.video_frames(e, "observation.images.wrist", np.arange(n)))
+        assert not list((store / ".staging" / "so101" / "episodes").glob(".tmp-*"))  # no leftovers

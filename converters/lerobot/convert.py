@@ -13,7 +13,6 @@ kept in the dataset's `lola/source.json`, per-episode notes in `lola/lerobot_epi
 from __future__ import annotations
 
 import re
-import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -32,6 +31,7 @@ from lola_data.store import DatasetSchema, DatasetWriter, FeatureSet, episode_ke
 from lola_data.store import layout as store_layout
 from lola_data.store import sidecar
 from lola_data.store.seal import seal
+from lola_data.store.staging import scratch_dir
 
 META_FILE = "lerobot_episodes.jsonl"
 
@@ -112,9 +112,7 @@ def convert_episode(plan: DatasetPlan, ep: SourceEpisode, writer: DatasetWriter,
     res = EpisodeResult(key)
     if writer.done(key):
         return res
-    work = store_layout.staging_dir(writer.store, writer.name)
-    work.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(prefix=".segments-", dir=work) as tmp:
+    with scratch_dir(writer.store, writer.name) as tmp:
         try:
             for src_key, ref in ep.videos.items():
                 if src_key in plan.features.cameras.values() and not ref.path.exists():

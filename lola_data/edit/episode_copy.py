@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 import shutil
-import tempfile
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -21,6 +20,7 @@ from lola_data.store import DatasetReader, DatasetSchema, DatasetWriter, Feature
 from lola_data.store import layout
 from lola_data.store.atomic import atomic_write
 from lola_data.store.seal import read_ledger
+from lola_data.store.staging import scratch_dir
 from lola_data.store.video_copy import copy_episode, decode_all, probe
 
 KEEP_OUT = ("cache", "episodes", "seals.jsonl", "source.json", "edit.json")  # rebuilt, never copied
@@ -120,7 +120,7 @@ def copy_episodes(plan: CopyPlan, store: Path, name: str, schema: DatasetSchema,
                 key = new_keys[ledger[e]]
                 if w.done(key):
                     continue
-                with tempfile.TemporaryDirectory(prefix=".edit-", dir=layout.staging_dir(store, name)) as tmp:
+                with scratch_dir(store, name) as tmp:
                     columns, tasks, segments = _episode(r, e, plan.rename, Path(tmp))
                     w.add_episode(key, columns, tasks, segments=segments)
                 copied += 1

@@ -14,6 +14,7 @@ import hashlib
 import json
 import os
 import shutil
+import tempfile
 import uuid
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -26,6 +27,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from lola_data.errors import StoreError
+from lola_data.store import layout
 from lola_data.store import stats as st
 from lola_data.store.atomic import fsync_dir, fsync_tree
 from lola_data.store.features import FeatureSet
@@ -151,6 +153,14 @@ def stage_episode(root: Path, key: str, features: FeatureSet, columns: dict[str,
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     return StagedEpisode(final, key, manifest["length"], manifest["tasks"], nbytes)
+
+
+def scratch_dir(store: Path, name: str) -> tempfile.TemporaryDirectory:
+    """A temporary folder among the staged episodes, named like a writer's temporaries, so that one
+    a killed process leaves behind is deleted by the next seal (`remove_dead_temporaries`)."""
+    episodes = layout.staging_dir(store, name) / "episodes"
+    episodes.mkdir(parents=True, exist_ok=True)
+    return tempfile.TemporaryDirectory(prefix=f".tmp-{os.getpid()}-scratch", dir=episodes)
 
 
 def list_staged(root: Path) -> list[StagedEpisode]:
