@@ -5,7 +5,7 @@ Files are written as LeRobot writes them: parquet through pyarrow with HF `Image
 bytes, mp4 through PyAV (AV1, g=2, LeRobot's encoder defaults; or h264 with B-frames), v2.x with
 one file per episode and jsonl metadata, v3.0 with concatenated files and parquet metadata.
 `defects` plants the problems the converter must report: {"gap": e, "backwards": e,
-"missing_video": e, "nan": e}.
+"missing_video": e, "short_video": e, "nan": e}.
 """
 
 from __future__ import annotations
@@ -109,8 +109,9 @@ def write_lerobot(root: Path, structure: str, lengths: list[int], *, size: tuple
                 values[key] = frames_for(key, e, n, size)
                 if spec["dtype"] == "video":
                     seg = tmp / f"{key}-{e}.mp4"
+                    short = 2 if defects.get("short_video") == e else 0  # the camera stopped two frames early
                     (_encode_bframes if bframes else lambda f, p, r: encode_segment(f, p, r, VideoEncoding()))(
-                        values[key], seg, fps)
+                        values[key][:n - short], seg, fps)
                     segments[key].append(seg)
                     continue
                 typ = pa.struct([("bytes", pa.binary()), ("path", pa.string())])

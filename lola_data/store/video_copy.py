@@ -20,12 +20,14 @@ from pathlib import Path
 import av
 import numpy as np
 
+from lola_data.errors import StoreError
+
 TOLERANCE_S = 1e-4  # LeRobot's tolerance_s default, for loading and training alike
 COPYABLE_CODECS = ("av1", "h264", "hevc", "mpeg4", "vp9")
 
 
-class VideoDefect(Exception):
-    """The episode's video cannot give its rows' frames (the message says why)."""
+class VideoDefect(StoreError):
+    """The episode's video cannot give its rows' frames (the message names the file and why)."""
 
 
 @dataclass(frozen=True)
@@ -61,17 +63,16 @@ def probe(path: Path) -> StreamFormat:
 
 def _picks(times: np.ndarray, targets: np.ndarray, path: Path) -> np.ndarray:
     """Index into `times` (sorted seconds) of the frame LeRobot would return for each target."""
-    pos = np.clip(np.searchsorted(times, targets), 1, max(1, len(times) - 1))
-    if len(times) == 1:
-        pos = np.zeros(len(targets), dtype=np.int64)
-    else:
-        left = times[pos - 1]
-        pos = np.where(np.abs(targets - left) <= np.abs(times[pos] - targets), pos - 1, pos)
-    miss = np.nonzero(np.abs(times[pos] - targets) > TOLERANCE_S)[0] if len(times) else np.arange(len(targets))
+    if len(times) == 0:
+        raise VideoDefect(f"{path}: no frames between {targets[0]:.4f}s and {targets[-1]:.4f}s")
+    right = np.clip(np.searchsorted(times, targets), 0, len(times) - 1)
+    left = np.clip(right - 1, 0, len(times) - 1)
+    pos = np.where(np.abs(targets - times[left]) <= np.abs(times[right] - targets), left, right)
+    miss = np.nonzero(np.abs(times[pos] - targets) > TOLERANCE_S)[0]
     if miss.size:
         k = int(miss[0])
-        have = f"nearest frame at {times[pos[k]]:.4f}s" if len(times) else "no frames"
-        raise VideoDefect(f"{path}: no frame within {TOLERANCE_S}s of row {k} (t={targets[k]:.4f}s; {have})")
+        raise VideoDefect(f"{path}: no frame within {TOLERANCE_S}s of row {k} (t={targets[k]:.4f}s; "
+                          f"nearest frame at {times[pos[k]]:.4f}s)")
     return pos
 
 
