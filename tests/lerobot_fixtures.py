@@ -5,7 +5,7 @@ Files are written as LeRobot writes them: parquet through pyarrow with HF `Image
 bytes, mp4 through PyAV (AV1, g=2, LeRobot's encoder defaults; or h264 with B-frames), v2.x with
 one file per episode and jsonl metadata, v3.0 with concatenated files and parquet metadata.
 `defects` plants the problems the converter must report: {"gap": e, "backwards": e,
-"missing_video": e, "short_video": e, "nan": e}.
+"missing_video": e, "short_video": e, "nan": e, "boundary": e (v3.0)}.
 """
 
 from __future__ import annotations
@@ -153,7 +153,7 @@ def write_lerobot(root: Path, structure: str, lengths: list[int], *, size: tuple
     ep_rows = [{"episode_index": e, "tasks": list(dict.fromkeys(t)), "length": n}
                for e, (n, t) in enumerate(zip(lengths, frame_tasks))]
     if version == "v3.0":
-        _write_v3(root, info, tables, segments, ep_rows, fps)
+        _write_v3(root, info, tables, segments, ep_rows, fps, defects)
     else:
         _write_v2(root, info, tables, segments, ep_rows, episodes, user, version)
     for key, e in ([(video_keys[0], defects["missing_video"])] if "missing_video" in defects else []):
@@ -194,7 +194,7 @@ def _write_v2(root: Path, info: dict, tables, segments, ep_rows, episodes, user,
         (meta / "stats.json").write_text(json.dumps(per_ep[0]))
 
 
-def _write_v3(root: Path, info: dict, tables, segments, ep_rows, fps) -> None:
+def _write_v3(root: Path, info: dict, tables, segments, ep_rows, fps, defects: dict) -> None:
     data = root / info["data_path"].format(chunk_index=0, file_index=0)
     data.parent.mkdir(parents=True, exist_ok=True)
     pq.write_table(pa.concat_tables(tables), data)
@@ -206,7 +206,8 @@ def _write_v3(root: Path, info: dict, tables, segments, ep_rows, fps) -> None:
     starts = np.concatenate([[0], np.cumsum(lengths)])
     rows = []
     for e, r in enumerate(ep_rows):
-        row = {**r, "data/chunk_index": 0, "data/file_index": 0, "dataset_from_index": int(starts[e]),
+        shift = 1 if defects.get("boundary") == e else 0  # a scrambled episodes table
+        row = {**r, "data/chunk_index": 0, "data/file_index": 0, "dataset_from_index": int(starts[e]) + shift,
                "dataset_to_index": int(starts[e + 1])}
         for key in segments:
             row.update({f"videos/{key}/chunk_index": 0, f"videos/{key}/file_index": 0,

@@ -113,6 +113,9 @@ def test_defects_are_skipped_with_reasons_and_the_rest_converted(tmp_path):
         assert validate_dataset(root)["episodes"] == len(LENGTHS) - 1
         ledger = [json.loads(x)["source_episode_index"] for x in (root / "lola" / "lerobot_episodes.jsonl").read_text().splitlines()]
         assert ledger == [e for e in range(len(LENGTHS)) if e != episode]
+    _, rep, _ = _convert(tmp_path / "boundary", "v3.0_so100-follower.json", defects={"boundary": 1})
+    assert [s["key"] for s in rep["skipped"]] == [f"{1:012d}"]
+    assert "LeRobot would load other rows" in rep["skipped"][0]["reason"]
 
 
 def test_bframe_streams_are_reencoded_and_the_report_says_so(tmp_path):

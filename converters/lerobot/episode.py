@@ -1,7 +1,7 @@
 """One source episode -> checked columns, per-frame tasks and camera segments for the writer.
 
 Checks, each a skip with its reason (never a silent fix): the data file exists and holds the
-episode's rows; `frame_index` is 0..T-1; timestamps increase and follow 1/fps (a gap of more
+episode's rows (in v3.0 at the `index` range the episodes table gives); `frame_index` is 0..T-1; timestamps increase and follow 1/fps (a gap of more
 than half a frame is a dropped frame); every task index is in the tasks table; every camera
 has its video and a frame within LeRobot's tolerance for every row. Timestamp jitter under
 half a frame is kept (rows are re-gridded to frame_index / fps, as LeRobot writes them) and
@@ -106,7 +106,13 @@ def load_episode(ep: SourceEpisode, plan: FeaturePlan, tasks: dict[int, str], fp
                  copy_cameras: set[str], workdir: Path) -> LoadedEpisode:
     """`copy_cameras`: canonical video keys whose packets are copied; other videos are decoded."""
     column_keys = [s for k, s in plan.source_of.items() if plan.features[k]["dtype"] != "video"]
-    table = _rows(ep, column_keys + ["timestamp", "frame_index", "task_index"])
+    checked = ["index"] if ep.from_index is not None else []
+    table = _rows(ep, column_keys + ["timestamp", "frame_index", "task_index"] + checked)
+    index = table.column("index").to_numpy() if checked else None
+    if index is not None and not np.array_equal(index, ep.from_index + np.arange(ep.length)):
+        raise EpisodeSkip(f"episode {ep.index}: the episodes table puts it at index {ep.from_index}.."
+                          f"{ep.from_index + ep.length - 1}, its rows hold index {int(index.min())}..{int(index.max())} "
+                          "(LeRobot would load other rows for it)")
     ts = table.column("timestamp").to_numpy().astype(np.float64)
     notes = check_timing(ep, table.column("frame_index").to_numpy(), ts, fps)
     task_ids = table.column("task_index").to_numpy()

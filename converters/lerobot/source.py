@@ -37,6 +37,7 @@ class SourceEpisode:
     tasks: list[str]
     data_path: Path
     videos: dict[str, VideoRef] = field(default_factory=dict)  # source video key -> file
+    from_index: int | None = None  # v3.0: the global `index` of its first row, as LeRobot reads it
 
 
 def _read_json(path: Path) -> dict:
@@ -149,7 +150,7 @@ class LeRobotSource:
                                                                       file_index=r[f"videos/{k}/file_index"]),
                                          float(r[f"videos/{k}/from_timestamp"]))
                 out.append(SourceEpisode(int(r["episode_index"]), int(r["length"]), list(r.get("tasks") or []),
-                                         data, videos))
+                                         data, videos, int(r["dataset_from_index"])))
         return sorted(out, key=lambda e: e.index)
 
 
