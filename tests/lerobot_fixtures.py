@@ -5,7 +5,7 @@ Files are written as LeRobot writes them: parquet through pyarrow with HF `Image
 bytes, mp4 through PyAV (AV1, g=2, LeRobot's encoder defaults; or h264 with B-frames), v2.x with
 one file per episode and jsonl metadata, v3.0 with concatenated files and parquet metadata.
 `defects` plants the problems the converter must report: {"gap": e, "backwards": e,
-"missing_video": e, "short_video": e, "nan": e, "boundary": e (v3.0)}.
+"missing_video": e, "corrupt_video": e, "short_video": e, "nan": e, "boundary": e (v3.0)}.
 """
 
 from __future__ import annotations
@@ -156,9 +156,12 @@ def write_lerobot(root: Path, structure: str, lengths: list[int], *, size: tuple
         _write_v3(root, info, tables, segments, ep_rows, fps, defects)
     else:
         _write_v2(root, info, tables, segments, ep_rows, episodes, user, version)
-    for key, e in ([(video_keys[0], defects["missing_video"])] if "missing_video" in defects else []):
-        if version != "v3.0":
-            (root / info["video_path"].format(episode_chunk=0, video_key=key, episode_index=e)).unlink()
+    if version != "v3.0" and video_keys:
+        first_video = lambda e: root / info["video_path"].format(episode_chunk=0, video_key=video_keys[0], episode_index=e)
+        if "missing_video" in defects:
+            first_video(defects["missing_video"]).unlink()
+        if "corrupt_video" in defects:
+            first_video(defects["corrupt_video"]).write_bytes(b"\x00\x00\x00\x18ftypmp42" + bytes(range(256)) * 4)
     shutil.rmtree(tmp)
     (root / "meta" / "info.json").write_text(json.dumps(info, indent=4))
     return {"info": info, "episodes": episodes, "tasks": frame_tasks}

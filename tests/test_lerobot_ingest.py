@@ -106,6 +106,7 @@ def test_names_are_normalized_or_generated_on_the_record(tmp_path):
 def test_defects_are_skipped_with_reasons_and_the_rest_converted(tmp_path):
     for defect, episode, words in [("gap", 1, "a gap of"), ("backwards", 2, "do not increase"),
                                    ("missing_video", 0, "is missing"), ("short_video", 2, "no frame within"),
+                                   ("corrupt_video", 0, "cannot open video"),
                                    ("nan", 1, "NaN")]:
         _, rep, root = _convert(tmp_path / defect, "v2.1_so101-round4.json", defects={defect: episode})
         assert [s["key"] for s in rep["skipped"]] == [f"{episode:012d}"], defect

@@ -60,8 +60,15 @@ def dataset_name(root: Path) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", root.name).strip("._") or "lerobot"
 
 
-def _first_video(episodes: list[SourceEpisode], key: str) -> Path | None:
-    return next((e.videos[key].path for e in episodes if e.videos[key].path.exists()), None)
+def _first_format(episodes: list[SourceEpisode], key: str) -> video_copy.StreamFormat | None:
+    """The stream format of the first readable video of a camera (a broken one is that episode's skip)."""
+    for e in episodes:
+        if e.videos[key].path.exists():
+            try:
+                return video_copy.probe(e.videos[key].path)
+            except video_copy.VideoDefect:
+                continue
+    return None
 
 
 def plan_dataset(root: Path, name: str, opt: LeRobotOptions, episodes: list[SourceEpisode]) -> DatasetPlan:
@@ -74,13 +81,12 @@ def plan_dataset(root: Path, name: str, opt: LeRobotOptions, episodes: list[Sour
         if specs[key]["dtype"] != "video":
             modes[key] = "image feature: PNG frames kept (lossless)"
             continue
-        first = _first_video(episodes, src_key)
+        fmt = None if opt.reencode else _first_format(episodes, src_key)
         if opt.reencode:
             modes[key] = "re-encoded (--reencode)"
-        elif first is None:
-            modes[key] = "re-encoded (no episode has this video)"
+        elif fmt is None:
+            modes[key] = "re-encoded (no episode has a readable video)"
         else:
-            fmt = video_copy.probe(first)
             refusal = fmt.copy_refusal()
             if refusal:
                 modes[key] = f"re-encoded ({refusal})"
