@@ -51,12 +51,14 @@ def main() -> None:
                   extra_cameras=("observation.images.top",))
     print(f"generated {args.episodes} episodes x {args.frames} frames x 3 cameras at {args.size}x{args.size} "
           f"in {time.perf_counter() - t0:.1f}s")
-    rows = [("packet copy", convert(src, out / "copy")), ("re-encode (--reencode)", convert(src, out / "reencode", "--reencode"))]
+    rows = [("packet copy", convert(src, out / "copy")),
+            ("re-encode (--reencode)", convert(src, out / "reencode", "--reencode"))]
     print("| mode | episodes | frames | seconds | frames/s | camera-frames/s | video MiB |")
     print("|---|---|---|---|---|---|---|")
     for name, r in rows:
         fps = r["frames"] / r["seconds"]
-        print(f"| {name} | {r['episodes']} | {r['frames']} | {r['seconds']:.1f} | {fps:.0f} | {3 * fps:.0f} | {r['mib']:.1f} |")
+        print(f"| {name} | {r['episodes']} | {r['frames']} | {r['seconds']:.1f} | {fps:.0f} | {3 * fps:.0f} "
+              f"| {r['mib']:.1f} |")
     print(f"speed-up of packet copy: {rows[1][1]['seconds'] / rows[0][1]['seconds']:.2f}x")
 
 

@@ -47,6 +47,11 @@ def _convert(tmp_path: Path, structure: str, **kw) -> tuple[dict, dict, Path]:
     return expected, report["datasets"][0], tmp_path / "store" / report["datasets"][0]["name"]
 
 
+def _source_episodes(root: Path) -> list[int]:
+    lines = (root / "lola" / "lerobot_episodes.jsonl").read_text().splitlines()
+    return [json.loads(x)["source_episode_index"] for x in lines]
+
+
 def _decode_file(path: Path) -> np.ndarray:
     with av.open(str(path)) as c:
         return np.stack([f.to_ndarray(format="rgb24") for f in c.decode(c.streams.video[0])])
@@ -112,8 +117,7 @@ def test_defects_are_skipped_with_reasons_and_the_rest_converted(tmp_path):
         assert [s["key"] for s in rep["skipped"]] == [f"{episode:012d}"], defect
         assert words in rep["skipped"][0]["reason"] and f"episode {episode}" in rep["skipped"][0]["reason"]
         assert validate_dataset(root)["episodes"] == len(LENGTHS) - 1
-        ledger = [json.loads(x)["source_episode_index"] for x in (root / "lola" / "lerobot_episodes.jsonl").read_text().splitlines()]
-        assert ledger == [e for e in range(len(LENGTHS)) if e != episode]
+        assert _source_episodes(root) == [e for e in range(len(LENGTHS)) if e != episode]
     _, rep, _ = _convert(tmp_path / "boundary", "v3.0_so100-follower.json", defects={"boundary": 1})
     assert [s["key"] for s in rep["skipped"]] == [f"{1:012d}"]
     assert "LeRobot would load other rows" in rep["skipped"][0]["reason"]
@@ -146,8 +150,7 @@ def test_rerun_resumes_and_adds_only_missing_episodes(tmp_path):
     rep = run_lerobot(src, store, LeRobotOptions(progress=False, cache=False))
     assert rep["datasets"][0]["episodes"] == 1  # only episode 1 was new
     r = Store(store).open("so101")
-    keys = [json.loads(x)["source_episode_index"] for x in (store / "so101" / "lola" / "lerobot_episodes.jsonl").read_text().splitlines()]
-    assert r.num_episodes == 3 and sorted(keys) == [0, 1, 2]
+    assert r.num_episodes == 3 and sorted(_source_episodes(store / "so101")) == [0, 1, 2]
 
 
 def test_cli_errors_are_one_line(tmp_path, capsys):

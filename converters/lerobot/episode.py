@@ -1,11 +1,12 @@
 """One source episode -> checked columns, per-frame tasks and camera segments for the writer.
 
 Checks, each a skip with its reason (never a silent fix): the data file exists and holds the
-episode's rows (in v3.0 at the `index` range the episodes table gives); `frame_index` is 0..T-1; timestamps increase and follow 1/fps (a gap of more
-than half a frame is a dropped frame); every task index is in the tasks table; every camera
-has its video and a frame within LeRobot's tolerance for every row. Timestamp jitter under
-half a frame is kept (rows are re-gridded to frame_index / fps, as LeRobot writes them) and
-noted. Frame contents (NaN, shapes) are checked by the store's writer.
+episode's rows (in v3.0 at the `index` range the episodes table gives); `frame_index` is
+0..T-1; timestamps increase and follow 1/fps (a gap of more than half a frame is a dropped
+frame); every task index is in the tasks table; every camera has its video and a frame within
+LeRobot's tolerance for every row. Timestamp jitter under half a frame is kept (rows are
+re-gridded to frame_index / fps, as LeRobot writes them) and noted. Frame contents (NaN,
+shapes) are checked by the store's writer.
 """
 
 from __future__ import annotations

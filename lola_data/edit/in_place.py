@@ -3,10 +3,11 @@
 The new dataset is written into a scratch store `STORE/.edit-<name>/` (its own staging, so an
 interrupted rebuild resumes where it stopped) and carries `lola/edit.json` with this edit's id.
 One `renameat2` exchange swaps it with `STORE/<name>`; the old dataset then goes with the
-scratch store (renamed to `.edit-<name>.done-<id>` in one step, then deleted). Re-running after a kill: before the exchange the scratch store is resumed (or
-discarded if it belongs to another edit); after it, the id in the dataset shows the edit is
-done and only the cleanup is left. Once the cleanup has finished, running the command again
-applies the edit again (indices refer to the current dataset).
+scratch store (renamed to `.edit-<name>.done-<id>` in one step, then deleted, its edit.json
+last). Re-running after a kill: before the exchange the scratch store is resumed (or discarded
+if it belongs to another edit); after it, the id in the dataset shows the edit is done and only
+the cleanup is left. Once the cleanup has finished, running the command again applies the edit
+again (indices refer to the current dataset).
 """
 
 from __future__ import annotations

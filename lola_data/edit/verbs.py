@@ -61,7 +61,8 @@ def rename_view(root: Path, old: str, new: str) -> dict:
     features: FeatureSet = DatasetReader(root).features
     old_key, new_key = (v if v.startswith(IMAGES) else IMAGES + v for v in (old, new))
     if old_key not in features or not features[old_key].is_visual:
-        raise StoreError(f"{root}: no camera {old_key!r} (it has {', '.join(k for k in features.video_keys + features.image_keys)})")
+        cameras = ", ".join(features.video_keys + features.image_keys)
+        raise StoreError(f"{root}: no camera {old_key!r} (it has {cameras})")
     if new_key in features:
         raise StoreError(f"{root}: {new_key!r} already exists")
     plan = CopyPlan([Part(root, list(range(_episodes(root))))], rename={old_key: new_key}, keep_tasks=True)
