@@ -21,7 +21,9 @@ from lerobot_fixtures import TASKS, write_lerobot
 from converters.lerobot.convert import LeRobotOptions, run_lerobot
 from converters.ray_pool import KILL_ONCE_ENV
 from lola_data.cli import main
-from lola_data.store import DatasetSchema, Store, validate_dataset
+from lola_data.errors import StoreError
+from lola_data.store import DatasetSchema, DatasetWriter, Store, VideoEncoding, episode_key, validate_dataset
+from lola_data.store.video import encode_segment
 
 LENGTHS = [8, 6, 7]
 STRUCTURES = {
@@ -234,3 +236,19 @@ def test_sigkill_mid_conversion_then_rerun_gives_the_clean_result(tmp_path):
             np.testing.assert_array_equal(a.video_frames(e, "observation.images.wrist", np.arange(n)),
                                           b.video_frames(e, "observation.images.wrist", np.arange(n)))
         assert not list((store / ".staging" / "so101" / "episodes").glob(".tmp-*"))  # no leftovers
+
+
+def test_writer_checks_a_copied_segment_against_the_rows(tmp_path):
+    features = small_features(video=True, image=False)
+    schema = DatasetSchema(fps=FPS, features=features, robot_type="arm")
+    seg = tmp_path / "seg.mp4"
+    encode_segment(np.zeros((5, 64, 64, 3), np.uint8), seg, FPS, VideoEncoding())
+    cols = {"observation.state": np.zeros((6, 3), np.float32), "action": np.zeros((6, 2), np.float32),
+            "observation.reward": np.zeros(6, np.float32)}
+    with DatasetWriter(tmp_path / "store", "ds", schema) as w:
+        with pytest.raises(StoreError, match="gives 5 frames for 6 rows"):
+            w.add_episode(episode_key(0), cols, "t", segments={"observation.images.primary": seg})
+        assert not w.done(episode_key(0))
+        w.add_episode(episode_key(1), {k: v[:5] for k, v in cols.items()}, "t",
+                      segments={"observation.images.primary": seg})
+    assert validate_dataset(tmp_path / "store" / "ds")["frames"] == 5

@@ -137,13 +137,11 @@ def load_episode(ep: SourceEpisode, plan: FeaturePlan, tasks: dict[int, str], fp
             if not ref.path.exists():
                 raise EpisodeSkip(f"episode {ep.index}: {src_key}: video {ref.path} is missing")
             try:
-                if key in copy_cameras:
-                    seg = Path(tempfile.mkstemp(suffix=".mp4", dir=workdir)[1])
-                    video_copy.copy_episode(ref.path, ref.from_timestamp, ts, fps, seg)
-                    columns[key] = video_copy.decode_all(seg)  # for image stats and the frame count
-                    segments[key] = seg
-                else:
-                    columns[key] = video_copy.decode_episode(ref.path, ref.from_timestamp, ts)
+                if key in copy_cameras:  # the writer checks the segment and samples it for stats
+                    segments[key] = Path(tempfile.mkstemp(suffix=".mp4", dir=workdir)[1])
+                    video_copy.copy_episode(ref.path, ref.from_timestamp, ts, fps, segments[key])
+                    continue
+                columns[key] = video_copy.decode_episode(ref.path, ref.from_timestamp, ts)
             except video_copy.VideoDefect as exc:
                 raise EpisodeSkip(f"episode {ep.index}: {src_key}: {exc}") from None
             if len(columns[key]) != ep.length:

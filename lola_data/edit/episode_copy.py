@@ -1,8 +1,8 @@
 """Copy chosen episodes of store datasets into a new dataset through the store's writer.
 
 Each episode's columns are read back (images decoded, so the writer re-derives stats and PNGs
-losslessly), its cameras cut out of the concatenated mp4s by packet copy, and the episode is
-staged under a source key; the sidecar's per-episode `lola/*.jsonl` rows follow their keys.
+losslessly), its cameras cut out of the concatenated mp4s by packet copy (the writer decodes
+only the frames its image stats sample), and the episode is staged under a source key; the sidecar's per-episode `lola/*.jsonl` rows follow their keys.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from lola_data.store import layout
 from lola_data.store.atomic import atomic_write
 from lola_data.store.seal import read_ledger
 from lola_data.store.staging import scratch_dir
-from lola_data.store.video_copy import copy_episode, decode_all, probe
+from lola_data.store.video_copy import copy_episode, probe
 
 KEEP_OUT = ("cache", "episodes", "seals.jsonl", "source.json", "edit.json")  # rebuilt, never copied
 
@@ -84,7 +84,6 @@ def _episode(r: DatasetReader, e: int, rename: Mapping[str, str], work: Path) ->
     for key in r.features.video_keys:
         seg = work / f"{key}.mp4"
         copy_episode(r.video_path(e, key), ep.row[f"videos/{key}/from_timestamp"], ts, r.fps, seg)
-        columns[rename.get(key, key)] = decode_all(seg)
         segments[rename.get(key, key)] = seg
     return columns, tasks, segments
 

@@ -227,11 +227,12 @@ def columns_from_frames(episode: str, features: FeatureSet, frames: Sequence[Map
 
 
 def check_columns(episode: str, features: FeatureSet, columns: Mapping[str, Any],
-                  tasks: str | Sequence[str]) -> tuple[dict[str, np.ndarray], list[str]]:
+                  tasks: str | Sequence[str], encoded: frozenset[str] = frozenset()) -> tuple[dict[str, np.ndarray], list[str]]:
     """Validate a columnar episode ({feature: [T, ...]}) and return it with per-frame tasks.
 
     Errors name the episode, the first bad frame and the feature; nothing is written before this
-    passes, so a bad episode never touches the store.
+    passes, so a bad episode never touches the store. Video keys in `encoded` come as encoded
+    files instead of columns (their frames are checked when staged).
     """
     extra = set(columns) - {f.key for f in features.user}
     if extra:
@@ -239,6 +240,8 @@ def check_columns(episode: str, features: FeatureSet, columns: Mapping[str, Any]
     out: dict[str, np.ndarray] = {}
     length = None
     for f in features.user:
+        if f.key in encoded and f.is_video and f.key not in columns:
+            continue
         if f.key not in columns:
             raise FrameError(episode, f.key, "missing from the episode")
         arr = np.asarray(columns[f.key])
@@ -262,7 +265,8 @@ def check_columns(episode: str, features: FeatureSet, columns: Mapping[str, Any]
         if not f.is_visual and f.shape == (1,):
             arr = arr.reshape(length)  # LeRobot stores [1] features as plain scalar columns
         out[f.key] = arr
-    assert length is not None
+    if length is None:  # every feature came encoded: the tasks give the length
+        length = 1 if isinstance(tasks, str) else len(tasks)
     if isinstance(tasks, str):
         tasks = [tasks] * length
     tasks = list(tasks)

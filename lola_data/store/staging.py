@@ -32,6 +32,7 @@ from lola_data.store import stats as st
 from lola_data.store.atomic import fsync_dir, fsync_tree
 from lola_data.store.features import FeatureSet
 from lola_data.store.video import VideoEncoding, encode_segment
+from lola_data.store.video_copy import sample_frames
 
 MANIFEST = "manifest.json"
 FRAMES = "frames.parquet"
@@ -100,12 +101,18 @@ def _frames_table(features: FeatureSet, columns: dict[str, np.ndarray], tasks: l
     return pa.Table.from_arrays(arrays, schema=pa.schema(fields))
 
 
-def episode_stats(features: FeatureSet, columns: dict[str, np.ndarray], length: int, fps: int) -> dict[str, st.Stats]:
+def episode_stats(features: FeatureSet, columns: dict[str, np.ndarray], length: int, fps: int,
+                  segments: dict[str, Path] | None = None) -> dict[str, st.Stats]:
+    """Stats of every feature; a camera given as an encoded segment is checked and sampled from it."""
     out: dict[str, st.Stats] = {}
     for f in features.user:
         if f.dtype == "string":
             continue
-        out[f.key] = st.image_stats(columns[f.key]) if f.is_visual else st.vector_stats(columns[f.key])
+        if segments and f.key in segments:
+            sampled = sample_frames(segments[f.key], length, fps, f.shape[:2], st.sample_indices(length))
+            out[f.key] = st.sampled_image_stats(sampled)
+        else:
+            out[f.key] = st.image_stats(columns[f.key]) if f.is_visual else st.vector_stats(columns[f.key])
     frame_index = np.arange(length)
     out["timestamp"] = st.vector_stats((frame_index / fps).astype(np.float32))
     out["frame_index"] = st.vector_stats(frame_index)
@@ -117,8 +124,9 @@ def stage_episode(root: Path, key: str, features: FeatureSet, columns: dict[str,
                   segments: dict[str, Path] | None = None) -> StagedEpisode | None:
     """Write one validated episode under `root/episodes/`; None if that key is already staged.
 
-    `segments` gives, per video key, an mp4 that already holds exactly these frames at 0-based
-    pts k/fps (packets copied from a source); it is used as is instead of encoding the frames.
+    `segments` gives, per video key, an mp4 that already holds the episode's frames at 0-based
+    pts k/fps (packets copied from a source); it is used as is instead of encoding frames, after
+    checking its frame count, size and timing (its frames need not be in `columns`).
     """
     episodes = root / "episodes"
     final = episodes / episode_dir_name(key)
@@ -130,7 +138,7 @@ def stage_episode(root: Path, key: str, features: FeatureSet, columns: dict[str,
         given = segments or {}
         videos = [pool.submit(shutil.copyfile, given[k], tmp / f"{k}.mp4") if k in given else
                   pool.submit(encode_segment, columns[k], tmp / f"{k}.mp4", fps, encoding) for k in features.video_keys]
-        stats_job = pool.submit(episode_stats, features, columns, len(tasks), fps)
+        stats_job = pool.submit(episode_stats, features, columns, len(tasks), fps, given)
         pq.write_table(_frames_table(features, columns, tasks, fps, pool), tmp / FRAMES)
         for job in videos:
             job.result()

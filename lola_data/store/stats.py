@@ -55,7 +55,13 @@ def _quantiles_from_histogram(hist: np.ndarray, qs: Sequence[float]) -> np.ndarr
 
 def image_stats(frames: np.ndarray) -> Stats:
     """frames: uint8 [T, H, W, 3]. Returns per-channel stats shaped (3, 1, 1) in [0, 1]."""
-    picked = _downsample(frames[sample_indices(len(frames))])
+    return sampled_image_stats(frames[sample_indices(len(frames))])
+
+
+def sampled_image_stats(sampled: np.ndarray) -> Stats:
+    """`image_stats` of an episode given only its frames at `sample_indices(T)` (a video that is
+    not decoded whole)."""
+    picked = _downsample(sampled)
     pixels = picked.reshape(-1, 3)
     hists = np.stack([np.bincount(pixels[:, c], minlength=256) for c in range(3)])
     values = np.arange(256, dtype=np.float64)

@@ -121,10 +121,29 @@ def copy_episode(path: Path, start: float, timestamps: np.ndarray, fps: int, out
         raise VideoDefect(f"{path}: cannot copy the episode's packets ({exc})") from None
 
 
-def decode_all(path: Path) -> np.ndarray:
-    """Every frame of a (small, 0-based) mp4 as uint8 [T, H, W, 3] RGB."""
-    with av.open(str(path)) as c:
-        return np.stack([f.to_ndarray(format="rgb24") for f in c.decode(c.streams.video[0])])
+def sample_frames(path: Path, length: int, fps: int, size: tuple[int, int], wanted: np.ndarray) -> np.ndarray:
+    """Check that a 0-based segment holds exactly `length` frames of `size` (h, w) at k / fps, and
+    return its frames at the indices `wanted` as uint8 [K, H, W, 3] RGB (only those are converted)."""
+    keep = set(int(i) for i in wanted)
+    got: dict[int, np.ndarray] = {}
+    n = 0
+    try:
+        with av.open(str(path)) as c:
+            s = c.streams.video[0]
+            if (s.height, s.width) != tuple(size):
+                raise VideoDefect(f"{path}: frames are {s.height}x{s.width}, the feature is {size[0]}x{size[1]}")
+            for f in c.decode(s):
+                t = None if f.pts is None else float(f.pts * s.time_base)
+                if t is None or abs(t - n / fps) > TOLERANCE_S:
+                    raise VideoDefect(f"{path}: frame {n} is at {t}s, expected {n / fps:.4f}s")
+                if n in keep:
+                    got[n] = f.to_ndarray(format="rgb24")
+                n += 1
+    except av.FFmpegError as exc:
+        raise VideoDefect(f"{path}: cannot decode ({exc})") from None
+    if n != length:
+        raise VideoDefect(f"{path}: the video gives {n} frames for {length} rows")
+    return np.stack([got[int(i)] for i in wanted])
 
 
 def decode_episode(path: Path, start: float, timestamps: np.ndarray) -> np.ndarray:

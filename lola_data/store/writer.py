@@ -75,13 +75,15 @@ class DatasetWriter:
         frame), or `frames` (a list of per-frame dicts, each with every feature and "task").
         Raises FrameError naming the episode, frame and feature on bad input; nothing of a bad
         episode reaches the store. `segments` ({video key: mp4}) hands over already encoded
-        camera streams of exactly these frames, which are kept without re-encoding.
+        camera streams, 0-based at k / fps, kept without re-encoding; their frames need not be
+        in `columns` (only the frames image stats sample are decoded).
         """
         if key in self._done:
             return False
         if frames is not None:
             columns, tasks = columns_from_frames(key, self.schema.features, frames)
-        cols, task_list = check_columns(key, self.schema.features, columns or {}, tasks if tasks is not None else [])
+        cols, task_list = check_columns(key, self.schema.features, columns or {}, tasks if tasks is not None else [],
+                                        frozenset(segments or ()))
         staged = stage_episode(self.stage, key, self.schema.features, cols, task_list, self.schema.fps,
                                self.schema.video, self._pool, dict(segments) if segments else None)
         self._done.add(key)
