@@ -104,7 +104,9 @@ def _add_convert_franka(conv) -> None:
 def _convert_lerobot(args: argparse.Namespace) -> None:
     from converters.lerobot.convert import LeRobotOptions, run_lerobot
 
+    episodes = _int_list(args.episodes, "--episodes") if args.episodes else None
     run_lerobot(args.src, args.out, LeRobotOptions(name=args.name, views=_path(args.views), reencode=args.reencode,
+                                                   episodes=episodes,
                                                    ray=args.ray is not None, ray_address=args.ray or None,
                                                    workers=args.workers, cache=not args.no_cache))
 
@@ -115,6 +117,7 @@ def _add_convert_lerobot(conv) -> None:
     c.add_argument("--name", help="store dataset name (one dataset only; default: the folder's name)")
     c.add_argument("--views", help="YAML: camera key -> view name, or null to drop (see docs/lerobot.md)")
     c.add_argument("--reencode", action="store_true", help="re-encode every video instead of copying packets")
+    c.add_argument("--episodes", help="comma-separated source episode indices (default: all)")
     c.set_defaults(func=_convert_lerobot)
 
 

@@ -165,6 +165,14 @@ def test_cli_errors_are_one_line(tmp_path, capsys):
     assert main(["convert", "lerobot", str(bad), "--out", str(tmp_path / "store")]) == 1
     err = capsys.readouterr().err
     assert "codebase_version 'v1.6'" in err and err.count("\n") == 1
+    src = tmp_path / "store" / "so101"
+    write_lerobot(src, "v2.1_so101-round4.json", LENGTHS)
+    assert main(["convert", "lerobot", str(src), "--out", str(tmp_path / "store")]) == 1
+    assert "would be converted into itself" in capsys.readouterr().err
+    assert main(["convert", "lerobot", str(src), "--out", str(tmp_path / "out"), "--episodes", "1,7"]) == 1
+    assert "no episode 7 (it has 3)" in capsys.readouterr().err
+    assert main(["convert", "lerobot", str(src), "--out", str(tmp_path / "out"), "--episodes", "2", "--no-cache"]) == 0
+    assert Store(tmp_path / "out").open("so101").num_episodes == 1
 
 
 def test_many_datasets_on_ray_survive_a_killed_worker_and_match_in_process(tmp_path, monkeypatch):

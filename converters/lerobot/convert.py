@@ -174,8 +174,11 @@ def run_lerobot(src: str | Path, store: str | Path, opt: LeRobotOptions) -> dict
         raise SourceError(f"{src}: --name names one dataset, SRC holds {len(roots)}")
     plans, work = [], []
     for root in roots:
+        name = opt.name or dataset_name(root)
+        if (store / name).resolve() == root.resolve():
+            raise SourceError(f"{root}: it would be converted into itself; give another --out or --name")
         episodes = _select(LeRobotSource(root).episodes(), opt.episodes, root)
-        plan = plan_dataset(root, opt.name or dataset_name(root), opt, episodes)
+        plan = plan_dataset(root, name, opt, episodes)
         plans.append(plan)
         work += [(plan, ep) for ep in episodes]
         print(f"converting {len(episodes)} episodes of {root} ({LeRobotSource(root).version}) -> {store / plan.name}")
