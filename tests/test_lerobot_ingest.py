@@ -110,6 +110,18 @@ def test_names_are_normalized_or_generated_on_the_record(tmp_path):
     assert rep["generated_names"] == {"state": "state_0..state_7", "actions": "action_0..action_6"}
 
 
+def test_features_the_store_cannot_hold_are_dropped_on_the_record(tmp_path):
+    src = tmp_path / "src" / "so101"
+    write_lerobot(src, "v2.1_so101-round4.json", LENGTHS)
+    info = json.loads((src / "meta/info.json").read_text())
+    info["features"]["language_events"] = {"dtype": "language", "shape": [1], "names": None}  # not in the rows
+    info["features"]["observation.depth_grid"] = {"dtype": "float32", "shape": [2, 3], "names": None}
+    (src / "meta/info.json").write_text(json.dumps(info))
+    rep = run_lerobot(src, tmp_path / "store", LeRobotOptions(progress=False, cache=False))["datasets"][0]
+    assert set(rep["dropped"]) == {"language_events", "observation.depth_grid"}
+    assert "dtype 'language'" in rep["dropped"]["language_events"] and rep["episodes"] == len(LENGTHS)
+
+
 def test_defects_are_skipped_with_reasons_and_the_rest_converted(tmp_path):
     for defect, episode, words in [("gap", 1, "a gap of"), ("backwards", 2, "do not increase"),
                                    ("missing_video", 0, "is missing"), ("short_video", 2, "no frame within"),

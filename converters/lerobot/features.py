@@ -15,6 +15,7 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 import yaml
 
 from converters.lerobot.source import INDEX_KEYS, LeRobotSource, SourceError
@@ -85,6 +86,15 @@ def hwc_shape(spec: dict) -> list[int]:
     return [shape[1], shape[2], shape[0]] if len(shape) == 3 and channels_first else shape
 
 
+def _numeric(dtype) -> bool:
+    if not isinstance(dtype, str):
+        return False
+    try:
+        return np.dtype(dtype).kind in "biuf"
+    except TypeError:
+        return False
+
+
 @dataclass
 class FeaturePlan:
     """How each source feature lands in the store."""
@@ -131,7 +141,10 @@ def plan_features(src: LeRobotSource, overrides: dict[str, str | None]) -> Featu
             plan.features[canonical] = {"dtype": dtype, "shape": shape}
             continue
         shape = [int(s) for s in spec.get("shape", [])]
-        if dtype not in ("string",) and len(shape) != 1:
+        if dtype != "string" and not _numeric(dtype):
+            plan.dropped[key] = f"dtype {dtype!r}: the store keeps numbers, strings and cameras"
+            continue
+        if dtype != "string" and len(shape) != 1:
             plan.dropped[key] = f"shape {shape}: the store keeps scalars and vectors only"
             continue
         canonical = "observation.state" if key in STATE_KEYS else "action" if key in ACTION_KEYS else key
@@ -149,7 +162,7 @@ def plan_features(src: LeRobotSource, overrides: dict[str, str | None]) -> Featu
             stem = canonical.split(".")[-1]
             names = [f"{stem}_{i}" for i in range(shape[0])]
             plan.generated_names[key] = f"{stem}_0..{stem}_{shape[0] - 1}"
-        plan.features[canonical] = {"dtype": out_dtype, "shape": shape, "names": names if shape != [1] or names else None}
+        plan.features[canonical] = {"dtype": out_dtype, "shape": shape, "names": names}
     if not plan.cameras and "observation.state" not in plan.features:
         raise SourceError(f"{src.root / 'meta/info.json'}: no camera and no state feature to convert")
     return plan
