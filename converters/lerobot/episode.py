@@ -11,7 +11,6 @@ shapes) are checked by the store's writer.
 
 from __future__ import annotations
 
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -138,7 +137,7 @@ def load_episode(ep: SourceEpisode, plan: FeaturePlan, tasks: dict[int, str], fp
                 raise EpisodeSkip(f"episode {ep.index}: {src_key}: video {ref.path} is missing")
             try:
                 if key in copy_cameras:  # the writer checks the segment and samples it for stats
-                    segments[key] = Path(tempfile.mkstemp(suffix=".mp4", dir=workdir)[1])
+                    segments[key] = workdir / f"{key}.mp4"
                     video_copy.copy_episode(ref.path, ref.from_timestamp, ts, fps, segments[key])
                     continue
                 columns[key] = video_copy.decode_episode(ref.path, ref.from_timestamp, ts)
