@@ -53,12 +53,11 @@ def main() -> None:
           f"in {time.perf_counter() - t0:.1f}s")
     rows = [("packet copy", convert(src, out / "copy")),
             ("re-encode (--reencode)", convert(src, out / "reencode", "--reencode"))]
-    print("| mode | episodes | frames | seconds | frames/s | camera-frames/s | video MiB |")
-    print("|---|---|---|---|---|---|---|")
-    for name, r in rows:
-        fps = r["frames"] / r["seconds"]
-        print(f"| {name} | {r['episodes']} | {r['frames']} | {r['seconds']:.1f} | {fps:.0f} | {3 * fps:.0f} "
-              f"| {r['mib']:.1f} |")
+    header = ["mode", "episodes", "frames", "seconds", "frames/s", "camera-frames/s", "video MiB"]
+    table = [header, ["---"] * len(header)]
+    table += [[name, r["episodes"], r["frames"], f"{r['seconds']:.1f}", f"{r['frames'] / r['seconds']:.0f}",
+               f"{3 * r['frames'] / r['seconds']:.0f}", f"{r['mib']:.1f}"] for name, r in rows]
+    print("\n".join("| " + " | ".join(map(str, line)) + " |" for line in table))
     print(f"speed-up of packet copy: {rows[1][1]['seconds'] / rows[0][1]['seconds']:.2f}x")
 
 
