@@ -128,6 +128,86 @@ def _add_convert_franka(conv) -> None:
     c.set_defaults(func=_convert_franka)
 
 
+def _convert_lerobot(args: argparse.Namespace) -> None:
+    from converters.lerobot.convert import LeRobotOptions, run_lerobot
+
+    run_lerobot(args.src, args.out, LeRobotOptions(name=args.name, views=args.views, reencode=args.reencode,
+                                                   episodes=args.episodes,
+                                                   ray=args.ray is not None, ray_address=args.ray or None,
+                                                   workers=args.ray_cpus, cache=not args.no_cache))
+
+
+def _add_convert_lerobot(conv) -> None:
+    c = _converter(conv, "lerobot", "LeRobot datasets (v2.0, v2.1, v3.0) -> store, videos packet-copied where possible",
+                   "a LeRobot dataset folder (meta/info.json) or a folder of them", "episode")
+    c.add_argument("--name", help="store dataset name (one dataset only; default: the folder's name)")
+    c.add_argument("--views", type=existing_file, metavar="YAML",
+                   help="YAML: camera key -> view name, or null to drop (see docs/lerobot.md)")
+    c.add_argument("--reencode", action="store_true", help="re-encode every video instead of copying packets")
+    c.add_argument("--episodes", type=comma_ints, metavar="I,J", help="comma-separated source episode indices (default: all)")
+    c.set_defaults(func=_convert_lerobot)
+
+
+def _export(args: argparse.Namespace) -> None:
+    from lola_data.export import export_lerobot_v21
+
+    r = export_lerobot_v21(args.dataset, args.out)
+    print(f"exported {r['episodes']} episodes, {r['frames']} frames, {r['videos']} videos as LeRobot v2.1 "
+          f"(+ meta/modality.json) -> {r['out']}")
+
+
+def _add_export(sub) -> None:
+    s = sub.add_parser("export", help="write a store dataset in another format (LeRobot v2.1 for openpi and GR00T)")
+    s.add_argument("dataset", metavar="STORE/DATASET", type=existing_dir, help="the store dataset to export")
+    required = _required(s)
+    required.add_argument("--format", required=True, choices=["lerobot-v2.1"], help="the format to write")
+    required.add_argument("--out", required=True, type=output_dir, metavar="DIR", help="a new folder")
+    s.set_defaults(func=_export)
+
+
+def _edit(args: argparse.Namespace) -> None:
+    from lola_data import edit
+
+    root = Path(args.dataset)
+    if args.op == "delete-episodes":
+        r = edit.delete_episodes(root, args.episodes)
+    elif args.op == "recompute-stats":
+        r = edit.recompute_stats(root)
+    elif args.op == "rename-view":
+        r = edit.rename_view(root, args.old, args.new)
+    elif args.op == "split":
+        names = tuple(args.names.split(",")) if args.names else None
+        if names is not None and len(names) != 2:
+            raise LolaDataError(f"split --names takes two names, got {args.names!r}")
+        r = edit.split(root, fraction=args.fraction, names=names,
+                       episodes=args.episodes)
+    else:
+        r = edit.merge([root] + [Path(p) for p in args.others], args.into)
+    print(" ".join(f"{k}={v}" for k, v in r.items()))
+    if args.op not in ("split", "merge"):
+        print("the edited dataset has no sampling cache now: `lola-data cache build STORE` rebuilds it")
+
+
+def _add_edit(sub) -> None:
+    s = sub.add_parser("edit", help="change a store dataset atomically (delete, split, merge, stats, views)")
+    s.add_argument("dataset", metavar="STORE/DATASET", type=existing_dir, help="the store dataset to change")
+    ops = s.add_subparsers(dest="op", required=True)
+    o = ops.add_parser("delete-episodes", help="remove episodes (indices renumbered)")
+    o.add_argument("episodes", type=comma_ints, help="comma-separated episode indices")
+    ops.add_parser("recompute-stats", help="re-derive every per-episode and global stat from the frames")
+    o = ops.add_parser("rename-view", help="rename a camera (observation.images.OLD -> NEW)")
+    o.add_argument("old", help="the camera's current name")
+    o.add_argument("new", help="its new name")
+    o = ops.add_parser("split", help="two new datasets: the first fraction (or listed) episodes, and the rest")
+    o.add_argument("--fraction", type=positive_float, help="the share of episodes in the first part (0 < F < 1)")
+    o.add_argument("--episodes", type=comma_ints, help="comma-separated indices for the first part")
+    o.add_argument("--names", help="the two new datasets' names (default <dataset>_a,<dataset>_b)")
+    o = ops.add_parser("merge", help="a new dataset with every episode of this and the others (same schema)")
+    o.add_argument("others", nargs="+", type=existing_dir, help="STORE/<dataset> ...")
+    o.add_argument("--into", required=True, help="the new dataset's name")
+    s.set_defaults(func=_edit)
+
+
 def _teleop_record(args: argparse.Namespace) -> None:
     from teleop.inputs import open_input
     from teleop.mapping import TeleopConfig
@@ -382,8 +462,11 @@ def build_parser() -> argparse.ArgumentParser:
     _add_convert_oxe(conv)
     _add_convert_agibot(conv)
     _add_convert_franka(conv)
+    _add_convert_lerobot(conv)
 
     _add_mix(sub)
+    _add_export(sub)
+    _add_edit(sub)
     _add_cache(sub)
     _add_bench(sub)
 

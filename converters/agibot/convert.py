@@ -22,7 +22,7 @@ from tqdm import tqdm
 from converters.agibot import vectors
 from converters.agibot.episode import EpisodeSkip, load_episode
 from converters.agibot.layout import CAMERAS, DEFAULT_CAMERAS, FPS, AgibotError, EpisodeRef, RawRelease
-from converters.report import write_report
+from converters.report import EpisodeResult, write_report
 from lola_data.cache import build_store_cache
 from lola_data.errors import LolaDataError
 from lola_data.store import DatasetSchema, DatasetWriter, FeatureSet
@@ -49,15 +49,11 @@ class AgibotOptions:
 
 
 @dataclass
-class EpisodeResult:
-    key: str
-    frames: int = 0
-    skipped: str | None = None
+class AgibotResult(EpisodeResult):
     layout: str | None = None  # the proprio layout read (vectors.GRIPPERS)
     uncommanded: dict[str, int] = field(default_factory=dict)
     copied: list[str] = field(default_factory=list)  # cameras whose source stream was copied, not re-encoded
     timestamp_hz: float | None = None  # the rate the source's /timestamp implies (time is frame_index / 30)
-    notes: list[str] = field(default_factory=list)
 
 
 def schema_for(release: RawRelease, first: EpisodeRef, cameras: tuple[str, ...],
@@ -110,8 +106,8 @@ def _copyable(release: RawRelease, ref: EpisodeRef, writer: DatasetWriter, camer
 
 
 def convert_episode(release: RawRelease, ref: EpisodeRef, writer: DatasetWriter, cameras: tuple[str, ...],
-                    on_episode=None, copy_video: bool = True) -> EpisodeResult:
-    res = EpisodeResult(ref.key)
+                    on_episode=None, copy_video: bool = True) -> AgibotResult:
+    res = AgibotResult(ref.key)
     if writer.done(ref.key):
         return res
     try:
@@ -137,7 +133,7 @@ def convert_episode(release: RawRelease, ref: EpisodeRef, writer: DatasetWriter,
 
 
 def _episode_task(root: str, ref: EpisodeRef, store: str, schema: DatasetSchema, cameras: tuple[str, ...],
-                  copy_video: bool) -> EpisodeResult:
+                  copy_video: bool) -> AgibotResult:
     from converters.ray_pool import maybe_die
 
     release = RawRelease(root)
@@ -160,7 +156,7 @@ def run_agibot(src: str | Path, store: str | Path, opt: AgibotOptions) -> dict:
     schema = schema_for(release, refs[0], opt.cameras, opt.copy_video)
     print(f"converting {len(refs)} AgiBot World episodes of {len(tasks)} task(s) -> {store / NAME}"
           f"{' on Ray' if opt.ray else ''}")
-    results: list[EpisodeResult] = []
+    results: list[AgibotResult] = []
     t0 = time.perf_counter()
     with tqdm(total=len(refs), desc="agibot", unit="ep", disable=not opt.progress) as bar:
         if opt.ray:

@@ -14,9 +14,9 @@ import hashlib
 import json
 import os
 import shutil
+import tempfile
 import uuid
 from concurrent.futures import ThreadPoolExecutor
-from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -27,11 +27,13 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from lola_data.errors import StoreError
+from lola_data.store import layout
 from lola_data.store import stats as st
 from lola_data.store.atomic import fsync_dir, fsync_tree, remove_tree
 from lola_data.store.crash_points import crash_point
 from lola_data.store.features import FeatureSet
 from lola_data.store.video import VideoEncoding, copy_segment, encode_segment
+from lola_data.store.video_copy import sample_frames
 
 MANIFEST = "manifest.json"
 FRAMES = "frames.parquet"
@@ -100,12 +102,18 @@ def _frames_table(features: FeatureSet, columns: dict[str, np.ndarray], tasks: l
     return pa.Table.from_arrays(arrays, schema=pa.schema(fields))
 
 
-def episode_stats(features: FeatureSet, columns: dict[str, np.ndarray], length: int, fps: int) -> dict[str, st.Stats]:
+def episode_stats(features: FeatureSet, columns: dict[str, np.ndarray], length: int, fps: int,
+                  segments: dict[str, Path] | None = None) -> dict[str, st.Stats]:
+    """Stats of every feature; a camera given as an encoded segment is checked and sampled from it."""
     out: dict[str, st.Stats] = {}
     for f in features.user:
         if f.dtype == "string":
             continue
-        out[f.key] = st.image_stats(columns[f.key]) if f.is_visual else st.vector_stats(columns[f.key])
+        if segments and f.key in segments:
+            sampled = sample_frames(segments[f.key], length, fps, f.shape[:2], st.sample_indices(length))
+            out[f.key] = st.sampled_image_stats(sampled)
+        else:
+            out[f.key] = st.image_stats(columns[f.key]) if f.is_visual else st.vector_stats(columns[f.key])
     frame_index = np.arange(length)
     out["timestamp"] = st.vector_stats((frame_index / fps).astype(np.float32))
     out["frame_index"] = st.vector_stats(frame_index)
@@ -114,11 +122,15 @@ def episode_stats(features: FeatureSet, columns: dict[str, np.ndarray], length: 
 
 def stage_episode(root: Path, key: str, features: FeatureSet, columns: dict[str, np.ndarray], tasks: list[str],
                   fps: int, encoding: VideoEncoding, pool: ThreadPoolExecutor,
-                  segments: Mapping[str, Path] | None = None) -> StagedEpisode | None:
+                  segments: dict[str, Path] | None = None) -> StagedEpisode | None:
     """Write one validated episode under `root/episodes/`; None if that key is already staged.
 
-    `segments` maps video keys to source files that are copied in instead of encoding the
-    frames (see `video.copy_refusal`); the frames still give the stats."""
+    `segments` gives, per video key, an mp4 that already holds the episode's frames (packets
+    copied from a source, accepted by `video.copy_refusal` or written 0-based by `video_copy`); it
+    is remuxed in at frame k = k / fps instead of encoding frames. Where `columns` has that
+    camera's frames they give its stats; otherwise the copied file is checked (frame count, size,
+    timing) and the frames the stats sample are decoded from it.
+    """
     episodes = root / "episodes"
     final = episodes / episode_dir_name(key)
     if final.exists():
@@ -126,10 +138,14 @@ def stage_episode(root: Path, key: str, features: FeatureSet, columns: dict[str,
     tmp = episodes / f".tmp-{os.getpid()}-{uuid.uuid4().hex[:8]}"
     tmp.mkdir(parents=True)
     try:
-        copies = segments or {}
-        videos = [pool.submit(copy_segment, copies[k], tmp / f"{k}.mp4", fps) if k in copies else
+        given = segments or {}
+        videos = [pool.submit(copy_segment, given[k], tmp / f"{k}.mp4", fps) if k in given else
                   pool.submit(encode_segment, columns[k], tmp / f"{k}.mp4", fps, encoding) for k in features.video_keys]
-        stats_job = pool.submit(episode_stats, features, columns, len(tasks), fps)
+        sampled = {k: tmp / f"{k}.mp4" for k in given if k not in columns}  # stats from the copied file
+        if sampled:
+            for job in videos:
+                job.result()
+        stats_job = pool.submit(episode_stats, features, columns, len(tasks), fps, sampled)
         pq.write_table(_frames_table(features, columns, tasks, fps, pool), tmp / FRAMES)
         for job in videos:
             job.result()
@@ -153,6 +169,14 @@ def stage_episode(root: Path, key: str, features: FeatureSet, columns: dict[str,
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     return StagedEpisode(final, key, manifest["length"], manifest["tasks"], nbytes)
+
+
+def scratch_dir(store: Path, name: str) -> tempfile.TemporaryDirectory:
+    """A temporary folder among the staged episodes, named like a writer's temporaries, so that one
+    a killed process leaves behind is deleted by the next seal (`remove_dead_temporaries`)."""
+    episodes = layout.staging_dir(store, name) / "episodes"
+    episodes.mkdir(parents=True, exist_ok=True)
+    return tempfile.TemporaryDirectory(prefix=f".tmp-{os.getpid()}-scratch", dir=episodes)
 
 
 def list_staged(root: Path, *, clear_incomplete: bool = False) -> list[StagedEpisode]:
