@@ -103,6 +103,36 @@ def _add_convert_franka(conv) -> None:
     c.set_defaults(func=_convert_franka)
 
 
+def _convert_libero(args: argparse.Namespace) -> None:
+    from converters.libero.cleaning import OPENVLA_NOOP_THRESHOLD, Cleaning
+    from converters.libero.convert import LiberoOptions, run_libero
+
+    if args.openvla and (args.drop_noops is not None or args.rotate_180 or args.resize is not None):
+        raise LolaDataError("--openvla sets --drop-noops 1e-4 --rotate-180 --resize 256; give it alone")
+    if args.resize is not None and args.resize < 1:
+        raise LolaDataError(f"--resize takes a size >= 1, got {args.resize}")
+    if args.openvla:
+        cleaning = Cleaning(OPENVLA_NOOP_THRESHOLD, True, 256)
+    else:
+        cleaning = Cleaning(args.drop_noops, args.rotate_180, args.resize)
+    run_libero(args.src, args.out, LiberoOptions(suites=args.suites.split(",") if args.suites else None,
+                                                 cleaning=cleaning, ray=args.ray is not None,
+                                                 ray_address=args.ray or None, workers=args.workers,
+                                                 cache=not args.no_cache))
+
+
+def _add_convert_libero(conv) -> None:
+    c = _converter(conv, "libero", "LIBERO HDF5 release (one file per task) -> one dataset per suite",
+                   "the LIBERO datasets folder (libero_spatial/, libero_object/, ...) or one suite's folder", "file")
+    c.add_argument("--suites", help="comma-separated suites (default: every suite folder in SRC)")
+    c.add_argument("--drop-noops", nargs="?", type=float, const=1e-4, metavar="THRESHOLD",
+                   help="drop no-op steps: movement norm < THRESHOLD (default 1e-4) and gripper unchanged")
+    c.add_argument("--rotate-180", action="store_true", help="rotate images 180 degrees (the release is upside down)")
+    c.add_argument("--resize", type=int, metavar="N", help="resize images to N x N")
+    c.add_argument("--openvla", action="store_true", help="OpenVLA's cleaning: --drop-noops --rotate-180 --resize 256")
+    c.set_defaults(func=_convert_libero)
+
+
 def _teleop_record(args: argparse.Namespace) -> None:
     from teleop.inputs import open_input
     from teleop.mapping import TeleopConfig
@@ -281,6 +311,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_convert_oxe(conv)
     _add_convert_agibot(conv)
     _add_convert_franka(conv)
+    _add_convert_libero(conv)
 
     _add_mix(sub)
     _add_cache(sub)
