@@ -109,7 +109,8 @@ def run_libero(src: str | Path, store: str | Path, opt: LiberoOptions) -> dict:
     schemas = {}
     for suite, paths in files.items():
         _check_same_cleaning(store, suite, opt.cleaning)
-        schemas[suite] = schema_for(suite, release.demos(suite, paths[0])[0], opt.cleaning, src)
+        listed = [release.demos(suite, p) for p in paths]  # every file's layout and instruction, up front
+        schemas[suite] = schema_for(suite, listed[0][0], opt.cleaning, src)
     jobs = [(suite, p) for suite, paths in files.items() for p in paths]
     print(f"converting {len(jobs)} LIBERO task files of {len(files)} suite(s) -> {store}{' on Ray' if opt.ray else ''}")
     results: list[FileResult] = []

@@ -72,6 +72,7 @@ def demos(suite: str, path: Path) -> list[DemoRef]:
         if "data" not in f:
             raise LiberoError(f"{path}: no 'data' group (not a LIBERO/robomimic file)")
         names = [k for k in f["data"].keys() if _DEMO.match(k)]
+        instruction(path, f)  # a file without one fails here, before any conversion starts
     if not names:
         raise LiberoError(f"{path}: 'data' holds no demo_<n> groups")
     return [DemoRef(suite, path, n) for n in sorted(names, key=lambda n: int(n[5:]))]
