@@ -17,7 +17,7 @@ from dataclasses import asdict, dataclass
 import cv2
 import numpy as np
 
-OPENVLA_NOOP_THRESHOLD = 1e-4
+from lola_data.mixture.filters import OPENVLA_NOOP_THRESHOLD, noop_mask  # noqa: F401  (one rule for both)
 
 
 @dataclass(frozen=True)
@@ -28,20 +28,6 @@ class Cleaning:
 
     def to_json(self) -> dict:
         return asdict(self)
-
-
-def noop_mask(actions: np.ndarray, threshold: float) -> np.ndarray:
-    """bool [T]: True where the step is a no-op under OpenVLA's rule (previous = last kept step)."""
-    moving = np.linalg.norm(actions[:, :-1].astype(np.float64), axis=1) >= threshold
-    drop = np.zeros(len(actions), bool)
-    prev_grip = None
-    for t in range(len(actions)):
-        grip = actions[t, -1]
-        if not moving[t] and (prev_grip is None or grip == prev_grip):
-            drop[t] = True
-            continue
-        prev_grip = grip
-    return drop
 
 
 def clean_images(frames: np.ndarray, cleaning: Cleaning) -> np.ndarray:

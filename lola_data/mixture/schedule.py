@@ -38,13 +38,15 @@ class Rows:
 
 class Schedule:
     def __init__(self, episode_lengths: Sequence[np.ndarray], weights: Sequence[Fraction], global_batch: int,
-                 seed: int):
+                 seed: int, kept: Sequence[np.ndarray | None] | None = None):
+        """`kept`: per dataset, the anchor rows its frame filters kept (None: every frame)."""
         if len(episode_lengths) != len(weights):
             raise ValueError("one weight per dataset")
+        kept = [None] * len(weights) if kept is None else list(kept)
         self.global_batch = global_batch
         self.seed = seed
         self.quota = Quota(weights, global_batch)
-        self.anchors = [Anchors(lengths, (seed, k)) for k, lengths in enumerate(episode_lengths)]
+        self.anchors = [Anchors(lengths, (seed, k), keep) for k, (lengths, keep) in enumerate(zip(episode_lengths, kept))]
 
     def labels(self, step: int) -> tuple[np.ndarray, np.ndarray]:
         """(dataset, ordinal within dataset) of every slot of global batch `step`."""

@@ -17,6 +17,7 @@ from typing import Any, Callable
 from lola_data.cache.resize import POLICIES as RESIZE_POLICIES
 from lola_data.errors import SpecError
 from lola_data.mixture import yaml_lines
+from lola_data.mixture.filters import IDLE_ON, KINDS, LIST_ACTIONS, OPENVLA_NOOP_THRESHOLD, FrameFilter
 from lola_data.mixture.yaml_lines import dotted
 
 WEIGHTINGS = ("fraction", "size_scaled")  # paper-style target fractions / Octo-style weight x frames
@@ -52,6 +53,7 @@ class DatasetEntry:
     note: str | None = None
     line: int | None = None  # where the entry starts in the spec file
     view_lines: dict[str, int] = field(default_factory=dict)  # view slot -> line of its mapping
+    filters: tuple[FrameFilter, ...] = ()  # this dataset's own, after the spec's global ones
 
 
 @dataclass(frozen=True)
@@ -65,6 +67,10 @@ class MixtureSpec:
     datasets: tuple[DatasetEntry, ...]
     note: str | None = None
     lines: dict = field(default_factory=dict, compare=False, repr=False)  # YAML path -> line, for errors
+    filters: tuple[FrameFilter, ...] = ()  # applied to every dataset, before its own
+
+    def filters_for(self, entry: DatasetEntry) -> tuple[FrameFilter, ...]:
+        return self.filters + entry.filters
 
     def line_of(self, *at) -> int | None:
         """The line of a field, or of the nearest enclosing one that has a line."""
@@ -80,9 +86,14 @@ class MixtureSpec:
 
     @property
     def fingerprint(self) -> str:
+        def unfiltered(d: DatasetEntry) -> dict:  # an entry without filters hashes as it always did
+            return {k: v for k, v in asdict(d).items() if k not in ("note", "line", "view_lines")
+                    and not (k == "filters" and not v)}
+
         blob = {"name": self.name, "seed": self.seed, "weighting": self.weighting, "sample": asdict(self.sample),
-                "datasets": [{k: v for k, v in asdict(d).items() if k not in ("note", "line", "view_lines")}
-                             for d in self.datasets]}
+                "datasets": [unfiltered(d) for d in self.datasets]}
+        if self.filters:
+            blob["filters"] = [asdict(f) for f in self.filters]
         return hashlib.sha1(json.dumps(blob, sort_keys=True).encode()).hexdigest()[:16]
 
 
@@ -180,9 +191,32 @@ def _spacing(r: _Reader, seconds_key: str, mode_key: str) -> tuple[float | None,
     return m.get("seconds", float, None, _positive), m.get("frames", int, None, _positive)
 
 
+def _filter(r: _Reader, base: Path) -> FrameFilter:
+    kind = r.get("type", str, check=_one_of(KINDS))
+    line = r.lines.get(r.at)
+    if kind == "idle":
+        r.only(["type", "on", "threshold", "window"])
+        return FrameFilter("idle", threshold=r.get("threshold", float, check=_positive),
+                           window=r.get("window", int, check=_positive),
+                           on=r.get("on", str, "action", _one_of(IDLE_ON)), line=line)
+    if kind == "noop":
+        r.only(["type", "threshold", "gripper_dim"])
+        return FrameFilter("noop", threshold=r.get("threshold", float, OPENVLA_NOOP_THRESHOLD, _positive),
+                           gripper_dim=r.get("gripper_dim", (int, type(None)), -1), line=line)
+    r.only(["type", "file", "action"])
+    file = Path(r.get("file", str))
+    return FrameFilter("list", file=str(file if file.is_absolute() else base / file),
+                       action=r.get("action", str, "drop", _one_of(LIST_ACTIONS)), line=line)
+
+
+def _filters(r: _Reader, key: str, base: Path) -> tuple[FrameFilter, ...]:
+    raw = r.get(key, list, [])
+    return tuple(_filter(_Reader(r.path, r.lines, r.at + (key, i), f), base) for i, f in enumerate(raw))
+
+
 def _dataset(r: _Reader, sample: SampleSpec) -> DatasetEntry:
     r.only(["name", "weight", "aliases", "enabled", "views", "history_spacing_s", "history_spacing",
-            "action_horizon", "note"])
+            "action_horizon", "note", "filters"])
     views = r.get("views", dict, {})
     for slot, cam in views.items():
         if slot not in sample.views and slot != sample.history_view:
@@ -198,14 +232,15 @@ def _dataset(r: _Reader, sample: SampleSpec) -> DatasetEntry:
         aliases=tuple(r.get("aliases", list, [], _names)), enabled=r.get("enabled", bool, True), views=dict(views),
         history_spacing_s=seconds, history_spacing_frames=frames, action_horizon=horizon,
         note=r.get("note", str, None), line=r.lines.get(r.at),
-        view_lines={slot: r.lines[r.at + ("views", slot)] for slot in views if r.at + ("views", slot) in r.lines})
+        view_lines={slot: r.lines[r.at + ("views", slot)] for slot in views if r.at + ("views", slot) in r.lines},
+        filters=_filters(r, "filters", r.path.parent))
 
 
 def load_spec(path: str | Path) -> MixtureSpec:
     path = Path(path)
     doc, lines = yaml_lines.load(path)
     top = _Reader(path, lines, (), doc)
-    top.only(["name", "seed", "weighting", "batch_size", "sample", "datasets", "note"])
+    top.only(["name", "seed", "weighting", "batch_size", "sample", "datasets", "note", "filters"])
     sample = _sample(top.sub("sample"))
     raw = top.get("datasets", list, check=lambda v: None if v else "must list at least one dataset")
     datasets = tuple(_dataset(_Reader(path, lines, ("datasets", i), d), sample) for i, d in enumerate(raw))
@@ -218,7 +253,7 @@ def load_spec(path: str | Path) -> MixtureSpec:
     spec = MixtureSpec(name=top.get("name", str, path.stem), path=str(path), seed=top.get("seed", int, 0),
                        weighting=top.get("weighting", str, "fraction", _one_of(WEIGHTINGS)),
                        batch_size=top.get("batch_size", int, 256, _positive), sample=sample, datasets=datasets,
-                       note=top.get("note", str, None), lines=lines)
+                       note=top.get("note", str, None), lines=lines, filters=_filters(top, "filters", path.parent))
     if not spec.enabled:
         top.fail(("datasets",), "every dataset is disabled")
     return spec

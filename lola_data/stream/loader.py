@@ -20,6 +20,7 @@ from torch.utils.data import DataLoader, IterableDataset, get_worker_info
 
 from lola_data.errors import LolaDataError
 from lola_data.mixture.bind import BoundMixture, bind
+from lola_data.mixture.filters import filter_mixture
 from lola_data.mixture.schedule import Schedule
 from lola_data.mixture.spec import MixtureSpec, load_spec
 from lola_data.stream.assemble import Assembler
@@ -36,7 +37,9 @@ class StreamPlan:
         self.global_batch = int(global_batch_size or self.spec.batch_size)
         self.seed = self.spec.seed if seed is None else int(seed)
         weights = [m.target for m in self.mixture.present]
-        self.schedule = Schedule(self.mixture.episode_lengths(), weights, self.global_batch, self.seed)
+        self.filtering = filter_mixture(self.mixture)  # per present dataset: kept anchors, or None
+        self.schedule = Schedule(self.mixture.episode_lengths(), weights, self.global_batch, self.seed,
+                                 [f.kept if f else None for f in self.filtering])
         self._assembler: Assembler | None = None
 
     @property

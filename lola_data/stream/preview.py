@@ -49,7 +49,10 @@ def write_preview(path: Path, plan: StreamPlan, first_seen: dict[int, int], repo
         ax.imshow(_row_image(batch))
         ax.set_axis_off()
         slots = ", ".join(s for s, ok in zip(plan.spec.sample.views, batch["image_mask"][0].tolist()) if ok)
-        ax.set_title(f"{present[k].entry.name}  ep {e} frame {f}  [{slots}]  \"{batch['instruction'][0]}\"",
+        kept = report.get("filters", {}).get(present[k].entry.name)
+        filtered = f"  (anchors kept {kept['kept']} of {kept['anchors']}: " + ", ".join(
+            f"{r['filter']} -{r['frames']}" for r in kept["removed"]) + ")" if kept else ""
+        ax.set_title(f"{present[k].entry.name}  ep {e} frame {f}  [{slots}]  \"{batch['instruction'][0]}\"{filtered}",
                      loc="left", fontsize=9)
     ax = fig.add_subplot(grid[-1])
     names = [d["name"] for d in report["datasets"]]

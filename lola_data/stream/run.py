@@ -13,6 +13,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 from tqdm import tqdm
 
+from lola_data.mixture.filters import render_filters
 from lola_data.mixture.schedule import Rows
 from lola_data.store.atomic import atomic_write, atomic_write_json
 from lola_data.stream.audit import FillAudit, render_audit
@@ -94,7 +95,13 @@ def run_mix(spec: str | Path, store: str | Path, opt: MixOptions) -> dict:
     targets = np.array([float(m.target) for m in present])
     report = _report(plan, opt, counts, done, seconds, steps, _max_running_deviation(per_batch, targets))
     report["fill"] = audit.to_json() if audit else None
+    report["filters"] = {m.entry.name: f.to_json() for m, f in zip(present, plan.filtering) if f}
+    for row in report["fill"] or []:  # the audit rows say how many anchors the filters left
+        if row["dataset"] in report["filters"]:
+            row["filtered"] = report["filters"][row["dataset"]]
     print(render_table(report))
+    if report["filters"]:
+        print(render_filters(report["filters"]))
     if audit:
         print(render_audit(report["fill"]))
     if opt.report:
