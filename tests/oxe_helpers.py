@@ -16,7 +16,8 @@ SHARED = FIXTURES
 BRIDGE = SHARED / "rlds" / "bridge_dataset" / "1.0.0"
 SPECS = SHARED / "oxe-specs"
 SPEC_STEM = {"bridge_dataset": "bridge"}  # registry name -> spec file, where they differ
-NAMES = sorted(Registry().recipes)
+FINETUNE = {f"{suite}_no_noops" for suite in ("libero_spatial", "libero_object", "libero_goal", "libero_10")}
+NAMES = sorted(set(Registry().recipes) - FINETUNE)  # the pretraining mixture's 26 (tests/test_libero_rlds.py: the rest)
 
 
 def spec_path(name: str) -> Path:

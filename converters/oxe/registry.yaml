@@ -341,3 +341,27 @@ dobbe:
   doubt: >-
     its one camera is a hand-held gripper camera: Octo maps it to `wrist`, OpenVLA to `primary`;
     we follow OpenVLA (whose mixture the paper uses) so DobbE contributes history frames; its action is undocumented: delta EEF as Octo/OpenVLA label it (EEF_POS)
+
+# Fine-tuning data (not in the pretraining mixture): OpenVLA's LIBERO suites regenerated without
+# no-op steps (openvla `experiments/robot/libero/regenerate_libero_dataset.py` + its RLDS builder:
+# images rotated 180 degrees and rendered at 256, state = ee_states (pos + axis-angle) + gripper_states,
+# joint_state apart). They land in the same form as `convert libero --drop-noops --rotate-180`
+# (converters/libero/layout.py), so specs list `libero_<suite>` with these as aliases.
+libero_spatial_no_noops: &libero_no_noops
+  fps: 20
+  cameras: {primary: image, wrist: wrist_image}
+  language: {key: language_instruction}
+  state:
+    parts: [observation.state, observation.joint_state]
+    names: [ee_x, ee_y, ee_z, ee_axis_angle_x, ee_axis_angle_y, ee_axis_angle_z, gripper_finger_left,
+            gripper_finger_right, joint_1, joint_2, joint_3, joint_4, joint_5, joint_6, joint_7]
+  action_encoding: delta_eef_xyz_axis_angle_gripper
+  action: [action]
+  gripper: [clip, invert]
+  doubt: >-
+    OpenVLA labels the action EEF_POS (roll/pitch/yaw); LIBERO's OSC_POSE controller reads the three
+    rotation numbers as an axis-angle delta, which is what we record; -1 = open as in OpenVLA's libero transform
+
+libero_object_no_noops: *libero_no_noops
+libero_goal_no_noops: *libero_no_noops
+libero_10_no_noops: *libero_no_noops
