@@ -72,7 +72,7 @@ def _spec(tmp_path, franka_filters: list, top: list | None = None, batch: int = 
     return path
 
 
-IDLE_F = {"type": "idle", "on": "state", "threshold": 1e-3, "window": WINDOW}
+IDLE_F = {"type": "idle", "key": "state", "threshold": 1e-3, "window": WINDOW}
 NOOP_F = {"type": "noop", "threshold": 1e-4}
 
 

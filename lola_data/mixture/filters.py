@@ -4,7 +4,7 @@ Three kinds, given per dataset or for all (`filters:` at the top of a spec, appl
 
 - `idle`: the robot is idle at t when, over the window of `window` frames starting at t (moved
   back to fit inside the episode, so an episode's last frames are judged on its last `window`
-  frames), every dimension of `on` (action or state) ranges over less than `threshold`.
+  frames), every dimension of `key` (action or state) ranges over less than `threshold`.
 - `noop`: the action is a no-op (OpenVLA's LIBERO rule): its movement dimensions (all but
   `gripper_dim`) have L2 norm below `threshold` and its gripper value equals that of the last
   kept step of the episode (the first step: the norm alone).
@@ -27,7 +27,7 @@ import numpy as np
 from lola_data.errors import SpecError
 
 KINDS = ("idle", "noop", "list")
-IDLE_ON = ("action", "state")
+IDLE_KEYS = ("action", "state")
 LIST_ACTIONS = ("drop", "keep")
 OPENVLA_NOOP_THRESHOLD = 1e-4
 
@@ -37,7 +37,7 @@ class FrameFilter:
     type: str
     threshold: float | None = None  # idle, noop
     window: int | None = None  # idle: frames
-    on: str | None = None  # idle: action or state
+    key: str | None = None  # idle: action or state
     gripper_dim: int | None = -1  # noop: the gripper's action dimension; None: every dim is movement
     file: str | None = None  # list: resolved against the spec's folder
     action: str | None = None  # list: drop or keep
@@ -45,7 +45,7 @@ class FrameFilter:
 
     def label(self) -> str:
         if self.type == "idle":
-            return f"idle({self.on} range < {self.threshold:g} over {self.window} frames)"
+            return f"idle({self.key} range < {self.threshold:g} over {self.window} frames)"
         if self.type == "noop":
             return f"noop(norm < {self.threshold:g})"
         return f"list({self.action} {Path(self.file).name})"
@@ -134,7 +134,7 @@ def apply_filters(filters: tuple[FrameFilter, ...], episodes: np.ndarray, state:
             marked = _read_list(f, episodes, spec_path)
             flagged = marked if f.action == "drop" else ~marked
         else:
-            values = action if f.type == "noop" or f.on == "action" else state
+            values = action if f.type == "noop" or f.key == "action" else state
             flagged = np.zeros(frames, bool)
             for first, length in episodes:
                 sl = slice(int(first), int(first + length))

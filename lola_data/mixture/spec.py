@@ -17,7 +17,7 @@ from typing import Any, Callable
 from lola_data.cache.resize import POLICIES as RESIZE_POLICIES
 from lola_data.errors import SpecError
 from lola_data.mixture import yaml_lines
-from lola_data.mixture.filters import IDLE_ON, KINDS, LIST_ACTIONS, OPENVLA_NOOP_THRESHOLD, FrameFilter
+from lola_data.mixture.filters import IDLE_KEYS, KINDS, LIST_ACTIONS, OPENVLA_NOOP_THRESHOLD, FrameFilter
 from lola_data.mixture.yaml_lines import dotted
 
 WEIGHTINGS = ("fraction", "size_scaled")  # paper-style target fractions / Octo-style weight x frames
@@ -195,10 +195,10 @@ def _filter(r: _Reader, base: Path) -> FrameFilter:
     kind = r.get("type", str, check=_one_of(KINDS))
     line = r.lines.get(r.at)
     if kind == "idle":
-        r.only(["type", "on", "threshold", "window"])
+        r.only(["type", "key", "threshold", "window"])
         return FrameFilter("idle", threshold=r.get("threshold", float, check=_positive),
                            window=r.get("window", int, check=_positive),
-                           on=r.get("on", str, "action", _one_of(IDLE_ON)), line=line)
+                           key=r.get("key", str, "action", _one_of(IDLE_KEYS)), line=line)
     if kind == "noop":
         r.only(["type", "threshold", "gripper_dim"])
         return FrameFilter("noop", threshold=r.get("threshold", float, OPENVLA_NOOP_THRESHOLD, _positive),

@@ -1,0 +1,61 @@
+"""Every fine-tuning spec in mixtures/ binds against a store holding its datasets (written with the
+project's writer under the names and cameras its converter gives them) and plans a stream."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lola_data.cache import build_store_cache
+from lola_data.store import DatasetSchema, DatasetWriter, FeatureSet, episode_key
+from lola_data.stream.loader import StreamPlan
+
+MIXTURES = Path(__file__).parents[1] / "mixtures"
+# store dataset -> (cameras, state dims, action dims), as each route writes it
+DATASETS = {
+    **{s: (("primary", "wrist"), 15, 7) for s in ("libero_spatial", "libero_object", "libero_goal", "libero_10")},
+    "bridge_dataset": (("primary", "secondary"), 7, 7),
+    "fractal20220817_data": (("primary",), 8, 7),
+    "busybox": (("cam_high", "cam_low", "cam_left_wrist", "cam_right_wrist"), 14, 14),
+    "franka_teleop": (("primary", "secondary", "top", "wrist"), 15, 7),
+}
+SPECS = {"libero.yaml": ["libero_spatial", "libero_object", "libero_goal", "libero_10"],
+         "simpler_bridge.yaml": ["bridge_dataset"], "simpler_fractal.yaml": ["fractal20220817_data"],
+         "busybox.yaml": ["busybox"], "franka_finetune.yaml": ["franka_teleop"]}
+
+
+@pytest.fixture(scope="module")
+def store(tmp_path_factory):
+    root = tmp_path_factory.mktemp("finetune") / "store"
+    for name, (cams, ds, da) in DATASETS.items():
+        spec = {"observation.state": {"dtype": "float32", "shape": [ds], "names": [f"s{i}" for i in range(ds)]},
+                "action": {"dtype": "float32", "shape": [da], "names": [f"a{i}" for i in range(da)]}}
+        spec.update({f"observation.images.{c}": {"dtype": "video", "shape": [32, 32, 3]} for c in cams})
+        schema = DatasetSchema(fps=10, features=FeatureSet.from_dict(spec), robot_type="test")
+        rng = np.random.default_rng(len(name))
+        with DatasetWriter(root, name, schema) as w:
+            for e in range(2):
+                cols = {"observation.state": np.cumsum(rng.uniform(0.1, 1, (12, ds)), 0).astype(np.float32),
+                        "action": rng.normal(size=(12, da)).astype(np.float32)}
+                cols.update({f"observation.images.{c}": np.full((12, 32, 32, 3), 40 * k + 20, np.uint8)
+                             for k, c in enumerate(cams)})
+                w.add_episode(episode_key(e), cols, f"task {e}")
+    build_store_cache(root, progress=False)
+    return root
+
+
+@pytest.mark.parametrize("spec", sorted(SPECS))
+def test_spec_binds_and_fills_every_slot(store, spec):
+    plan = StreamPlan(store, MIXTURES / spec)
+    assert [m.store_name for m in plan.mixture.present] == SPECS[spec] and not plan.mixture.missing
+    header = (MIXTURES / spec).read_text().splitlines()[0]
+    assert header.startswith("# LoLA fine-tuning")
+    batch = plan.assembler.batch(plan.schedule.rows(0, 0, 16))  # a 16th of the global batch
+    assert batch["image_mask"].all()  # every view slot of the spec is a camera of its dataset
+    assert set(batch["dataset"]) <= set(SPECS[spec])
+    for m, f in zip(plan.mixture.present, plan.filtering):
+        assert (f is None) == (not plan.spec.filters_for(m.entry))
+        if f is not None:
+            assert len(f.kept) == f.frames  # nothing idle or no-op was planted
