@@ -7,7 +7,8 @@ with `convert oxe`; generate a small AgiBot World raw release (two tasks, one ep
 short action array, one corrupt) and convert it with `convert agibot`; record two scripted Xbox-teleop episodes on
 the simulated FR3 to MCAP and convert them with `convert franka`; validate the store, print its inspect table, build the sampling caches,
 and mix everything with `mixtures/demo.yaml` exactly as training would (report, index and
-preview); train the tiny LoLA on that stream and draw its loss curve.
+preview); train the tiny LoLA on that stream and draw its loss curve; convert a generated
+LIBERO release and mix it with `mixtures/libero.yaml` and its no-op filter (demo_libero.py).
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from converters.oxe.convert import OxeOptions, run_oxe
 from converters.oxe.demo_sources import write_demo_sources
 from lola_data import synthetic
 from lola_data.cache import build_store_cache
+from lola_data.demo_libero import run_libero_demo
 from lola_data.errors import LolaDataError
 from lola_data.store.atomic import remove_tree
 from lola_data.store.reader import DatasetReader
@@ -149,7 +151,9 @@ def run(out: Path, length: int = 40, seed: int = 0, samples: int = 2048, train_s
     head, tail = sum(run.losses[:5]) / 5, sum(run.losses[-5:]) / 5
     print(f"      loss {head:.3f} (first 5 steps) -> {tail:.3f} (last 5), {run.samples_per_second:.1f} samples/s; "
           f"curve: {out / 'train' / 'loss.png'}")
-    report = {"store": str(store), "write_seconds": round(write_s, 3), "frames": frames, "validate": summary,
+    print("[libero] a generated LIBERO release (4 suites, HDF5) converted, then mixed with libero.yaml's no-op filter")
+    libero = run_libero_demo(out, store, reports)
+    report = {"store": str(store), "libero": libero, "write_seconds": round(write_s, 3), "frames": frames, "validate": summary,
               "oxe": {k: oxe[k] for k in ("datasets", "episodes", "frames", "episodes_per_second")},
               "agibot": {"episodes": agibot["episodes"], "skipped": agibot["skipped"]},
               "franka": {"logs": len(franka["logs"]), "frames": sum(x["frames"] for x in franka["logs"])},
