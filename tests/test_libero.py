@@ -93,3 +93,26 @@ def test_resize_and_bad_file_one_line(tmp_path, capsys):
     assert main(["convert", "libero", str(src / "libero_spatial"), "--out", str(tmp_path / "s2"), "--no-cache"]) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and str(path) in err[0] and "problem_info" in err[0]
+
+
+def test_ray_conversion_survives_a_killed_worker_and_matches_in_process(tmp_path, monkeypatch):
+    from converters.ray_pool import KILL_ONCE_ENV
+    from converters.libero.release_writer import synthetic_demo, write_task_file
+
+    src = tmp_path / "src"
+    for k in range(2):  # two task files: two Ray jobs
+        write_task_file(src / "libero_object" / f"task_{k}_demo.hdf5", f"task {k}",
+                        [synthetic_demo(20 + 2 * k + d, 9, 32, (4,)) for d in range(2)])
+    cleaning = Cleaning(drop_noops=1e-4, rotate_180=True)
+    local = run_libero(src, tmp_path / "local", LiberoOptions(cleaning=cleaning, progress=False, cache=False))
+    marker = tmp_path / "killed"
+    monkeypatch.setenv(KILL_ONCE_ENV, str(marker))
+    ray = run_libero(src, tmp_path / "ray", LiberoOptions(cleaning=cleaning, progress=False, cache=False, ray=True))
+    assert marker.exists()  # a worker really died after staging a demo
+    assert ray["suites"]["libero_object"]["noops_dropped"] == local["suites"]["libero_object"]["noops_dropped"] == 4
+    validate_store(tmp_path / "ray")
+    a, b = DatasetReader(tmp_path / "local" / "libero_object"), DatasetReader(tmp_path / "ray" / "libero_object")
+    assert a.num_episodes == b.num_episodes == 4
+    for e in range(4):
+        np.testing.assert_array_equal(a.frames(e, [0, 7])["action"], b.frames(e, [0, 7])["action"])
+        assert a.frame(e, 0)["task"] == b.frame(e, 0)["task"]

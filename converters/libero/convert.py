@@ -46,7 +46,7 @@ class FileResult:
     frames: int = 0
     source_steps: int = 0
     noops_dropped: int = 0
-    resumed: int = 0  # demos already in the store or staged
+    resumed: int = 0  # demos already in the store or staged (their steps and no-ops are counted too)
 
 
 def schema_for(suite: str, first: release.DemoRef, cleaning: Cleaning, src: Path) -> DatasetSchema:
@@ -79,8 +79,11 @@ def _check_same_cleaning(store: Path, suite: str, cleaning: Cleaning) -> None:
 def convert_file(suite: str, path: Path, writer: DatasetWriter, cleaning: Cleaning, on_episode=None) -> FileResult:
     res = FileResult(suite, str(path))
     for ref in release.demos(suite, path):
-        if writer.done(ref.key):
+        if writer.done(ref.key):  # an earlier run (or a killed attempt) staged or sealed it
+            steps, dropped = release.count_noops(ref, cleaning)
             res.resumed += 1
+            res.source_steps += steps
+            res.noops_dropped += dropped
             continue
         demo = release.read_demo(ref, cleaning)
         writer.add_episode(ref.key, demo.columns, demo.instruction)

@@ -116,6 +116,14 @@ def _array(path: Path, g: h5py.Group, key: str, length: int | None, width: int |
     return a
 
 
+def count_noops(ref: DemoRef, cleaning: Cleaning) -> tuple[int, int]:
+    """(steps, no-op steps the cleaning drops) of a demo, from its actions alone (for resumed demos)."""
+    with _open(ref.path) as f:
+        actions = _array(ref.path, f["data"][ref.demo], "actions", None, 7)
+    dropped = int(noop_mask(actions, cleaning.drop_noops).sum()) if cleaning.drop_noops is not None else 0
+    return len(actions), dropped
+
+
 def read_demo(ref: DemoRef, cleaning: Cleaning) -> Demo:
     with _open(ref.path) as f:
         text = instruction(ref.path, f)
