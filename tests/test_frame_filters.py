@@ -137,6 +137,8 @@ def test_bad_filters_are_spec_errors(store, tmp_path):
     (tmp_path / "l.txt").write_text("0,99\n")
     with pytest.raises(SpecError, match=r"l.txt:1: episode 0 has 30 frames, no frame 99"):
         StreamPlan(store, _spec(tmp_path, [{"type": "list", "file": "l.txt"}]))
+    with pytest.raises(SpecError, match=r"datasets\[0\].filters\[0\].file: .*nothing.txt does not exist"):
+        load_spec(_spec(tmp_path, [{"type": "list", "file": "nothing.txt"}]))
     with pytest.raises(SpecError, match="remove every one of dataset 'franka_set'"):
         StreamPlan(store, _spec(tmp_path, [{"type": "idle", "threshold": 1e9, "window": 2}]))
 
@@ -147,3 +149,9 @@ def test_a_spec_without_filters_keeps_its_fingerprint(tmp_path):
     plain = load_spec(_spec(tmp_path, []))
     assert plain.datasets[0].filters == ()
     assert load_spec(_spec(tmp_path, [NOOP_F])).fingerprint != plain.fingerprint
+    lst = tmp_path / "l.txt"
+    lst.write_text("1\n")
+    before = load_spec(_spec(tmp_path, [{"type": "list", "file": "l.txt"}]))
+    lst.write_text("2\n")
+    after = load_spec(_spec(tmp_path, [{"type": "list", "file": "l.txt"}]))
+    assert before.fingerprint != after.fingerprint  # a resumed run sees that the list changed

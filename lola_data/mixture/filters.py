@@ -19,6 +19,7 @@ each removed, per dataset. Quotas then hold exactly over the kept anchors.
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -41,6 +42,7 @@ class FrameFilter:
     gripper_dim: int | None = -1  # noop: the gripper's action dimension; None: every dim is movement
     file: str | None = None  # list: resolved against the spec's folder
     action: str | None = None  # list: drop or keep
+    digest: str | None = None  # list: sha1 of the file when the spec was loaded (part of the fingerprint)
     line: int | None = None  # where the filter starts in the spec file
 
     def label(self) -> str:
@@ -96,10 +98,12 @@ def idle_mask(values: np.ndarray, threshold: float, window: int) -> np.ndarray:
 def _read_list(f: FrameFilter, episodes: np.ndarray, where: str) -> np.ndarray:
     """bool [F]: the frames the list file names."""
     path = Path(f.file)
-    if not path.exists():
-        raise SpecError(where, f.line, "filters.file", f"{path} does not exist")
+    data = path.read_bytes() if path.exists() else None
+    if data is None or hashlib.sha1(data).hexdigest() != f.digest:
+        raise SpecError(where, f.line, "filters.file", f"{path} {'is gone' if data is None else 'changed'} "
+                        "since the spec was loaded")
     marked = np.zeros(int(episodes[:, 1].sum()), bool)
-    for i, raw in enumerate(path.read_text().splitlines(), 1):
+    for i, raw in enumerate(data.decode().splitlines(), 1):
         text = raw.split("#", 1)[0].strip()
         if not text:
             continue

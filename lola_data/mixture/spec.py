@@ -86,14 +86,17 @@ class MixtureSpec:
 
     @property
     def fingerprint(self) -> str:
-        def unfiltered(d: DatasetEntry) -> dict:  # an entry without filters hashes as it always did
-            return {k: v for k, v in asdict(d).items() if k not in ("note", "line", "view_lines")
-                    and not (k == "filters" and not v)}
+        def filters(fs: tuple[FrameFilter, ...]) -> list[dict]:
+            return [{k: v for k, v in asdict(f).items() if k != "line"} for f in fs]
+
+        def entry(d: DatasetEntry) -> dict:  # an entry without filters hashes as it always did
+            out = {k: v for k, v in asdict(d).items() if k not in ("note", "line", "view_lines", "filters")}
+            return {**out, "filters": filters(d.filters)} if d.filters else out
 
         blob = {"name": self.name, "seed": self.seed, "weighting": self.weighting, "sample": asdict(self.sample),
-                "datasets": [unfiltered(d) for d in self.datasets]}
+                "datasets": [entry(d) for d in self.datasets]}
         if self.filters:
-            blob["filters"] = [asdict(f) for f in self.filters]
+            blob["filters"] = filters(self.filters)
         return hashlib.sha1(json.dumps(blob, sort_keys=True).encode()).hexdigest()[:16]
 
 
@@ -205,8 +208,11 @@ def _filter(r: _Reader, base: Path) -> FrameFilter:
                            gripper_dim=r.get("gripper_dim", (int, type(None)), -1), line=line)
     r.only(["type", "file", "action"])
     file = Path(r.get("file", str))
-    return FrameFilter("list", file=str(file if file.is_absolute() else base / file),
-                       action=r.get("action", str, "drop", _one_of(LIST_ACTIONS)), line=line)
+    file = file if file.is_absolute() else base / file
+    if not file.is_file():
+        r.fail(r.at + ("file",), f"{file} does not exist")
+    return FrameFilter("list", file=str(file), action=r.get("action", str, "drop", _one_of(LIST_ACTIONS)),
+                       digest=hashlib.sha1(file.read_bytes()).hexdigest(), line=line)
 
 
 def _filters(r: _Reader, key: str, base: Path) -> tuple[FrameFilter, ...]:
