@@ -153,14 +153,14 @@ def run(out: Path, length: int = 40, seed: int = 0, samples: int = 2048, train_s
           f"curve: {out / 'train' / 'loss.png'}")
     print("[libero] a generated LIBERO release (4 suites, HDF5) converted, then mixed with libero.yaml's no-op filter")
     libero = run_libero_demo(out, store, reports)
-    report = {"store": str(store), "libero": libero, "write_seconds": round(write_s, 3), "frames": frames, "validate": summary,
+    report = {"store": str(store), "write_seconds": round(write_s, 3), "frames": frames, "validate": summary,
               "oxe": {k: oxe[k] for k in ("datasets", "episodes", "frames", "episodes_per_second")},
               "agibot": {"episodes": agibot["episodes"], "skipped": agibot["skipped"]},
               "franka": {"logs": len(franka["logs"]), "frames": sum(x["frames"] for x in franka["logs"])},
               "train": {"steps": run.steps, "loss_first5": head, "loss_last5": tail,
                         "samples_per_second": run.samples_per_second},
               "mix": {"samples": mix["samples"], "samples_per_second": mix["samples_per_second"],
-                      "max_running_deviation": mix["max_running_deviation"]}}
+                      "max_running_deviation": mix["max_running_deviation"]}, "libero": libero}
     (reports / "demo.json").write_text(json.dumps(report, indent=2))
     print(f"report: {reports / 'demo.json'}")
     return report

@@ -54,13 +54,16 @@ def no_noops_episode(demo, text: str, noops: tuple[int, ...], file_path: str) ->
     import numpy as np
 
     keep = [t for t in range(len(demo.actions)) if t not in noops]
-    jpeg = lambda img: cv2.imencode(".jpg", cv2.cvtColor(np.ascontiguousarray(img[::-1, ::-1]),  # noqa: E731
-                                                          cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, 95])[1].tobytes()
+    def jpeg(img):
+        upright = cv2.cvtColor(np.ascontiguousarray(img[::-1, ::-1]), cv2.COLOR_RGB2BGR)
+        return cv2.imencode(".jpg", upright, [cv2.IMWRITE_JPEG_QUALITY, 95])[1].tobytes()
+
     steps = []
     for i, t in enumerate(keep):
         state = np.concatenate([demo.ee_pos[t], demo.ee_ori[t], demo.gripper_states[t]]).astype(np.float32)
-        steps.append({"observation": {"image": jpeg(demo.agentview_rgb[t]), "wrist_image": jpeg(demo.eye_in_hand_rgb[t]),
-                                      "state": state, "joint_state": demo.joint_states[t].astype(np.float32)},
+        obs = {"image": jpeg(demo.agentview_rgb[t]), "wrist_image": jpeg(demo.eye_in_hand_rgb[t]), "state": state,
+               "joint_state": demo.joint_states[t].astype(np.float32)}
+        steps.append({"observation": obs,
                       "action": demo.actions[t].astype(np.float32), "discount": np.float32(1),
                       "reward": np.float32(i == len(keep) - 1), "is_first": i == 0, "is_last": i == len(keep) - 1,
                       "is_terminal": i == len(keep) - 1, "language_instruction": text})

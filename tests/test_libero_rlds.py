@@ -29,7 +29,8 @@ def test_hdf5_and_no_noops_rlds_routes_agree(tmp_path):
     write_rlds(tmp_path / "rlds", "libero_spatial_no_noops", "1.0.0", no_noops_features(SIZE), {"train": [episodes]})
     run_oxe(tmp_path / "rlds", tmp_path / "store", OxeOptions(progress=False, cache=False))
 
-    a, b = DatasetReader(tmp_path / "store" / "libero_spatial"), DatasetReader(tmp_path / "store" / "libero_spatial_no_noops")
+    a = DatasetReader(tmp_path / "store" / "libero_spatial")
+    b = DatasetReader(tmp_path / "store" / "libero_spatial_no_noops")
     assert a.info["fps"] == b.info["fps"] == 20
     for key in ("observation.state", "action", "observation.images.primary", "observation.images.wrist"):
         assert a.features[key].shape == b.features[key].shape and a.features[key].names == b.features[key].names

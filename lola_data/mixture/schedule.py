@@ -46,7 +46,8 @@ class Schedule:
         self.global_batch = global_batch
         self.seed = seed
         self.quota = Quota(weights, global_batch)
-        self.anchors = [Anchors(lengths, (seed, k), keep) for k, (lengths, keep) in enumerate(zip(episode_lengths, kept))]
+        self.anchors = [Anchors(lengths, (seed, k), keep)
+                        for k, (lengths, keep) in enumerate(zip(episode_lengths, kept))]
 
     def labels(self, step: int) -> tuple[np.ndarray, np.ndarray]:
         """(dataset, ordinal within dataset) of every slot of global batch `step`."""
