@@ -127,6 +127,18 @@ def _read_list(f: FrameFilter, episodes: np.ndarray, where: str) -> np.ndarray:
     return marked
 
 
+def _values(f: FrameFilter, state: np.ndarray, action: np.ndarray, dataset: str, spec_path: str) -> np.ndarray:
+    """The array a filter tests; a dataset without it, or a gripper dim it lacks, is a spec error."""
+    key = "action" if f.type == "noop" else f.key
+    values = action if key == "action" else state
+    if values.shape[1] == 0:
+        raise SpecError(spec_path, f.line, "filters", f"{f.label()}: dataset {dataset!r} has no {key}")
+    if f.type == "noop" and f.gripper_dim is not None and not -values.shape[1] <= f.gripper_dim < values.shape[1]:
+        raise SpecError(spec_path, f.line, "filters", f"{f.label()}: gripper_dim {f.gripper_dim} is outside "
+                        f"dataset {dataset!r}'s {values.shape[1]}-d action")
+    return values
+
+
 def apply_filters(filters: tuple[FrameFilter, ...], episodes: np.ndarray, state: np.ndarray, action: np.ndarray,
                   dataset: str, spec_path: str) -> FilterResult:
     """Run a dataset's filters over its cached arrays (`episodes` [E, 2]: first row, length)."""
@@ -138,15 +150,13 @@ def apply_filters(filters: tuple[FrameFilter, ...], episodes: np.ndarray, state:
             marked = _read_list(f, episodes, spec_path)
             flagged = marked if f.action == "drop" else ~marked
         else:
-            values = action if f.type == "noop" or f.key == "action" else state
+            values = _values(f, state, action, dataset, spec_path)
             flagged = np.zeros(frames, bool)
             for first, length in episodes:
                 sl = slice(int(first), int(first + length))
                 if f.type == "idle":
                     flagged[sl] = idle_mask(np.asarray(values[sl], np.float64), f.threshold, f.window)
                 else:
-                    if values.shape[1] == 0:
-                        raise SpecError(spec_path, f.line, "filters", f"dataset {dataset!r} has no action to test")
                     flagged[sl] = noop_mask(values[sl], f.threshold, f.gripper_dim)
         before = int(keep.sum())
         keep &= ~flagged
