@@ -139,7 +139,7 @@ def test_bad_filters_are_spec_errors(store, tmp_path):
         StreamPlan(store, _spec(tmp_path, [{"type": "list", "file": "l.txt"}]))
     with pytest.raises(SpecError, match=r"datasets\[0\].filters\[0\].file: .*nothing.txt does not exist"):
         load_spec(_spec(tmp_path, [{"type": "list", "file": "nothing.txt"}]))
-    with pytest.raises(SpecError, match=r"gripper_dim 5 is outside dataset 'franka_set's 2-d action"):
+    with pytest.raises(SpecError, match=r"gripper_dim 5 is outside the 2-d action of dataset 'franka_set'"):
         StreamPlan(store, _spec(tmp_path, [{"type": "noop", "gripper_dim": 5}]))
     with pytest.raises(SpecError, match="remove every one of dataset 'franka_set'"):
         StreamPlan(store, _spec(tmp_path, [{"type": "idle", "threshold": 1e9, "window": 2}]))

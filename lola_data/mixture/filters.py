@@ -135,7 +135,7 @@ def _values(f: FrameFilter, state: np.ndarray, action: np.ndarray, dataset: str,
         raise SpecError(spec_path, f.line, "filters", f"{f.label()}: dataset {dataset!r} has no {key}")
     if f.type == "noop" and f.gripper_dim is not None and not -values.shape[1] <= f.gripper_dim < values.shape[1]:
         raise SpecError(spec_path, f.line, "filters", f"{f.label()}: gripper_dim {f.gripper_dim} is outside "
-                        f"dataset {dataset!r}'s {values.shape[1]}-d action")
+                        f"the {values.shape[1]}-d action of dataset {dataset!r}")
     return values
 
 
