@@ -206,6 +206,31 @@ def _add_edit(sub) -> None:
     o.add_argument("others", nargs="+", type=existing_dir, help="STORE/<dataset> ...")
     o.add_argument("--into", required=True, help="the new dataset's name")
     s.set_defaults(func=_edit)
+def _convert_libero(args: argparse.Namespace) -> None:
+    from converters.libero.cleaning import OPENVLA_NOOP_THRESHOLD, Cleaning
+    from converters.libero.convert import LiberoOptions, run_libero
+
+    if args.openvla and (args.drop_noops is not None or args.rotate_180 or args.resize is not None):
+        raise LolaDataError("--openvla sets --drop-noops 1e-4 --rotate-180 --resize 256; give it alone")
+    if args.openvla:
+        cleaning = Cleaning(OPENVLA_NOOP_THRESHOLD, True, 256)
+    else:
+        cleaning = Cleaning(args.drop_noops, args.rotate_180, args.resize)
+    run_libero(args.src, args.out, LiberoOptions(suites=args.suites, cleaning=cleaning, ray=args.ray is not None,
+                                                 ray_address=args.ray or None, workers=args.ray_cpus,
+                                                 cache=not args.no_cache))
+
+
+def _add_convert_libero(conv) -> None:
+    c = _converter(conv, "libero", "LIBERO HDF5 release (one file per task) -> one dataset per suite",
+                   "the LIBERO datasets folder (libero_spatial/, libero_object/, ...) or one suite's folder", "file")
+    c.add_argument("--suites", type=comma_list, metavar="S,S", help="comma-separated suites (default: every suite folder in SRC)")
+    c.add_argument("--drop-noops", nargs="?", type=positive_float, const=1e-4, metavar="THRESHOLD",
+                   help="drop no-op steps: movement norm < THRESHOLD (default 1e-4) and gripper unchanged")
+    c.add_argument("--rotate-180", action="store_true", help="rotate images 180 degrees (the release is upside down)")
+    c.add_argument("--resize", type=positive_int, metavar="N", help="resize images to N x N")
+    c.add_argument("--openvla", action="store_true", help="OpenVLA's cleaning: --drop-noops --rotate-180 --resize 256")
+    c.set_defaults(func=_convert_libero)
 
 
 def _teleop_record(args: argparse.Namespace) -> None:
@@ -463,6 +488,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_convert_agibot(conv)
     _add_convert_franka(conv)
     _add_convert_lerobot(conv)
+    _add_convert_libero(conv)
 
     _add_mix(sub)
     _add_export(sub)

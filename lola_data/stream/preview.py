@@ -123,7 +123,11 @@ def write_preview(path: Path, plan: StreamPlan, first_seen: dict[int, int], repo
         ax = fig.add_subplot(grid[r])
         ax.imshow(_row_image(batch, list(sample.views)))
         ax.set_axis_off()
-        ax.set_title(f"{present[k].entry.name}  ep {e} frame {f}  \"{batch['instruction'][0]}\"{_fill_line(report, k, plan)}",
+        kept = report.get("filters", {}).get(present[k].entry.name)
+        filtered = f"  (anchors kept {kept['kept']} of {kept['anchors']}: " + ", ".join(
+            f"{r['filter']} -{r['frames']}" for r in kept["removed"]) + ")" if kept else ""
+        ax.set_title(f"{present[k].entry.name}  ep {e} frame {f}  \"{batch['instruction'][0]}\"{filtered}"
+                     f"{_fill_line(report, k, plan)}",
                      loc="left", fontsize=9)
     _bars(fig.add_subplot(grid[-1]), report)
     fig.tight_layout(rect=(0, 0, 1, 1 - 0.35 / fig.get_figheight()))
