@@ -22,10 +22,11 @@ class VLMConfig:
     kv_heads: int = 2  # N_v (GQA)
     head_dim: int = 16  # H
     patch: int = 32  # tiny: pixels per patch side (224 -> 7x7 tokens per view, 112 -> 3x3 per history frame)
-    text_tokens: int = 32  # tiny: bytes of the instruction kept
+    text_tokens: int = 32  # tiny: bytes of the instruction kept; qwen2_5_vl: instruction tokens the memory plan assumes
     intermediate: int | None = None  # qwen2_5_vl: MLP width of the language model
     vocab: int | None = None  # qwen2_5_vl: vocabulary size
-    pretrained: str | None = None  # qwen2_5_vl: a model id/path; None = random init from the sizes here
+    pretrained: str | None = None  # qwen2_5_vl: a hub id or checkpoint directory (--vlm); None = sizes only (meta)
+    history_as: str = "video"  # qwen2_5_vl: the history as one video or as separate images
     vision: dict = field(default_factory=dict)  # qwen2_5_vl: Qwen2_5_VLVisionConfig fields
 
 
@@ -55,6 +56,7 @@ class ModelConfig:
     state_dim: int = 48  # padded state width (the spec's state_width)
     salr: bool = True  # False: the ablation's MLP head adapter
     history: bool = True  # False: the ablation without history frames
+    use_state: bool = True  # False: the "w/o state" ablation (the state transformer sees no state)
     freeze_vlm: bool = False
 
 

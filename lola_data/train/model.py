@@ -12,15 +12,10 @@ from __future__ import annotations
 
 import torch
 from torch import nn
-from torch.utils.checkpoint import checkpoint as torch_checkpoint
 
 from lola_data.train.config import ModelConfig
 from lola_data.train.layers import Block, sinusoidal
 from lola_data.train.salr import SALR, HeadAdapter
-
-
-def _ckpt(fn, *args):
-    return torch_checkpoint(fn, *args, use_reentrant=False)
 
 
 class StateTransformer(nn.Module):
@@ -37,12 +32,12 @@ class StateTransformer(nn.Module):
         self.blocks = nn.ModuleList(Block(s.hidden, s.heads, s.heads, h) for _ in range(s.layers))
         self.q_r = nn.ModuleList(nn.Linear(s.hidden, s.heads * h) for _ in range(s.layers))
 
-    def forward(self, state: torch.Tensor, state_mask: torch.Tensor, checkpoint=None) -> list[torch.Tensor]:
+    def forward(self, state: torch.Tensor, state_mask: torch.Tensor) -> list[torch.Tensor]:
         b = state.shape[0]
         x = self.inp(torch.cat([state * state_mask, state_mask.float()], -1)).view(b, self.tokens, self.hidden)
         out = []
         for block, proj in zip(self.blocks, self.q_r):
-            x, _ = checkpoint(block, x) if checkpoint else block(x)
+            x, _ = block(x)
             out.append(proj(x.mean(1)).view(b, self.heads, self.head_dim))
         return out
 
@@ -62,10 +57,10 @@ class ActionExpert(nn.Module):
         self.hidden = a.hidden
 
     def forward(self, x_t: torch.Tensor, t: torch.Tensor, kv: list[tuple[torch.Tensor, torch.Tensor]],
-                key_mask: torch.Tensor, checkpoint=None) -> torch.Tensor:
+                key_mask: torch.Tensor) -> torch.Tensor:
         x = self.inp(x_t) + self.pos[None] + self.time(sinusoidal(t, self.hidden))[:, None]
         for block, layer_kv in zip(self.blocks, kv):
-            x, _ = checkpoint(block, x, None, layer_kv, key_mask) if checkpoint else block(x, None, layer_kv, key_mask)
+            x, _ = block(x, None, layer_kv, key_mask)
         return self.out(x)
 
 
@@ -95,15 +90,25 @@ class LoLA(nn.Module):
         self.expert = ActionExpert(cfg)
         # action layer m reads VLM layer m * L // M (one-to-one when M == L)
         self.layer_map = [m * self.vlm.num_layers // cfg.action.layers for m in range(cfg.action.layers)]
-        self._ckpt = _ckpt if activation_checkpointing else None
         if cfg.freeze_vlm:
             self.vlm.requires_grad_(False)
+        if activation_checkpointing:
+            from lola_data.train.sharding import checkpoint_units
+
+            checkpoint_units(self)
+
+    def unit_classes(self) -> tuple[type, ...]:
+        """The layers that are shard units and activation-checkpointing units."""
+        return (Block, *getattr(self.vlm, "unit_classes", ()))
 
     def encode(self, batch: dict) -> tuple[list[tuple[torch.Tensor, torch.Tensor]], torch.Tensor]:
         """K^a, V^a for each action layer, and the key mask over the VLM's tokens."""
         with torch.set_grad_enabled(torch.is_grad_enabled() and not self.cfg.freeze_vlm):
-            kv, key_mask = self.vlm(batch, use_history=self.cfg.history, checkpoint=self._ckpt)
-        q_r = self.state(batch["state"], batch["state_mask"], checkpoint=self._ckpt)
+            kv, key_mask = self.vlm(batch, use_history=self.cfg.history)
+        state, state_mask = batch["state"], batch["state_mask"]
+        if not self.cfg.use_state:  # Q_r then comes from the learned biases alone
+            state, state_mask = torch.zeros_like(state), torch.zeros_like(state_mask)
+        q_r = self.state(state, state_mask)
         adapted = [adapter(q, k, v) for adapter, q, (k, v) in zip(self.adapters, q_r, kv)]
         return [adapted[i] for i in self.layer_map], key_mask
 
@@ -113,7 +118,7 @@ class LoLA(nn.Module):
         actions, mask = batch["actions"], batch["action_mask"]
         kv, key_mask = self.encode(batch)
         x_t = t[:, None, None] * noise + (1 - t[:, None, None]) * actions
-        v = self.expert(x_t, t, kv, key_mask, checkpoint=self._ckpt)
+        v = self.expert(x_t, t, kv, key_mask)
         err = ((v - (noise - actions)) ** 2) * mask
         return err.sum(), mask.sum()
 

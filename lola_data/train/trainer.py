@@ -30,6 +30,7 @@ from lola_data.errors import LolaDataError
 from lola_data.stream import make_dataloader
 from lola_data.train.config import TrainConfig, to_dict
 from lola_data.train.model import LoLA, draw_noise
+from lola_data.train.sharding import autocast as amp
 
 @dataclass
 class RunResult:
@@ -67,21 +68,9 @@ def _wrap(model: nn.Module, cfg: TrainConfig, device: torch.device, world: int) 
         # the last VLM layer's attention output and MLP feed nothing (only every layer's K, V are used)
         return DDP(model, device_ids=[device.index] if device.type == "cuda" else None, find_unused_parameters=True)
     if cfg.strategy == "fsdp":
-        # FSDP2: every transformer block is its own shard unit, then the root. With several nodes
-        # the mesh is (replicate across nodes, shard within a node): the paper's hybrid sharding.
-        from torch.distributed.device_mesh import init_device_mesh
-        from torch.distributed.fsdp import fully_shard
+        from lola_data.train.sharding import fsdp
 
-        from lola_data.train.layers import Block
-
-        local = int(os.environ.get("LOCAL_WORLD_SIZE", world))
-        nodes = max(1, world // local)
-        mesh = init_device_mesh(device.type, (nodes, local) if nodes > 1 else (world,),
-                                mesh_dim_names=("replicate", "shard") if nodes > 1 else ("shard",))
-        for m in model.modules():
-            if isinstance(m, Block):
-                fully_shard(m, mesh=mesh)
-        return fully_shard(model, mesh=mesh)
+        return fsdp(model, device, world)
     raise LolaDataError(f"unknown strategy {cfg.strategy!r} (ddp or fsdp)")
 
 
@@ -138,8 +127,30 @@ def load_checkpoint(path: Path, model: nn.Module, opt) -> dict:
     return ckpt
 
 
+def init_from(model: nn.Module, run: str | Path) -> None:
+    """Weights of a LoLA run (its checkpoint.pt), not its optimizer, schedule or data state."""
+    path = Path(run) / "checkpoint.pt" if Path(run).is_dir() else Path(run)
+    if not path.exists():
+        raise LolaDataError(f"{path}: no checkpoint to initialize from")
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=False)["model"]
+    except Exception as exc:  # pickle and zip errors of a damaged file come in many types
+        raise LolaDataError(f"{path}: not a readable checkpoint ({type(exc).__name__})") from exc
+    state = {k.removeprefix("module."): v for k, v in state.items()}
+    own = model.state_dict()
+    wrong = [f"{k} {tuple(v.shape)} (run: {tuple(state[k].shape)})" for k, v in own.items()
+             if k in state and state[k].shape != v.shape]
+    missing, extra = sorted(own.keys() - state.keys()), sorted(state.keys() - own.keys())
+    if wrong or missing or extra:
+        detail = "; ".join(x for x in (f"shapes differ: {', '.join(wrong[:3])}" if wrong else "",
+                                       f"missing: {', '.join(missing[:3])}" if missing else "",
+                                       f"unexpected: {', '.join(extra[:3])}" if extra else "") if x)
+        raise LolaDataError(f"{path}: the run's model does not match this config ({detail})")
+    model.load_state_dict(state)
+
+
 def train(cfg: TrainConfig, store: str | Path, spec: str | Path, out: str | Path, *, resume: bool = True,
-          overfit: bool = False, log=print) -> RunResult:
+          overfit: bool = False, init: str | Path | None = None, log=print) -> RunResult:
     rank, world, device = _setup_distributed()
     out = Path(out)
     if rank == 0:
@@ -154,14 +165,21 @@ def train(cfg: TrainConfig, store: str | Path, spec: str | Path, out: str | Path
                             f"({sample.action_horizon}, {sample.action_width}, {sample.state_width}) differ from the "
                             f"model's ({cfg.model.action.horizon}, {cfg.model.action.dim}, {cfg.model.state_dim})")
     model = LoLA(cfg.model, views=len(sample.views), history=sample.history_frames,
-                 activation_checkpointing=cfg.activation_checkpointing).to(device)
-    model = _wrap(model, cfg, device, world)
+                 activation_checkpointing=cfg.activation_checkpointing)
+    ckpt_path = out / "checkpoint.pt"
+    if init is not None and not (resume and ckpt_path.exists()):  # a resumed fine-tune continues its own run
+        init_from(model, init)
+        log(f"initialized the model from {init}")
+    model = _wrap(model.to(device), cfg, device, world)
+    if cfg.strategy == "fsdp" and world > 1 and rank == 0:
+        from lola_data.train.sharding import fsdp_unit_count
+
+        log(f"fsdp: {fsdp_unit_count(model)} units")
     params = [p for p in model.parameters() if p.requires_grad]
     decay = [p for p in params if p.ndim >= 2]
     no_decay = [p for p in params if p.ndim < 2]
     opt = torch.optim.AdamW([{"params": decay, "weight_decay": cfg.weight_decay},
                              {"params": no_decay, "weight_decay": 0.0}], lr=cfg.lr, betas=cfg.betas)
-    ckpt_path = out / "checkpoint.pt"
     step, losses = 0, []
     if resume and ckpt_path.exists():
         ckpt = load_checkpoint(ckpt_path, model, opt)
@@ -170,7 +188,7 @@ def train(cfg: TrainConfig, store: str | Path, spec: str | Path, out: str | Path
         log(f"resumed from {ckpt_path} at step {step}")
     per_rank = cfg.global_batch // world
     micro = cfg.micro_batch or per_rank
-    autocast = torch.autocast("cuda", dtype=torch.bfloat16) if cfg.bf16 and device.type == "cuda" else None
+    autocast = amp(device, cfg.bf16)
     counts: Counter = Counter()
     fixed = None
     t0, seen = time.perf_counter(), 0

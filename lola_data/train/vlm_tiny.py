@@ -47,7 +47,10 @@ class TinyVLM(nn.Module):
         x = conv(img.float() / 255.0 - 0.5)  # uint8 stays uint8 until here
         return x.flatten(2).transpose(1, 2)  # [B*, P, hidden]
 
-    def forward(self, batch: dict, use_history: bool = True, checkpoint=None):
+    def embeddings(self) -> list[nn.Module]:
+        return [self.view_patch, self.hist_patch, self.byte_embed]
+
+    def forward(self, batch: dict, use_history: bool = True):
         images, image_mask = batch["images"], batch["image_mask"]
         b, v = images.shape[:2]
         toks = self._patches(self.view_patch, images.flatten(0, 1))
@@ -68,6 +71,6 @@ class TinyVLM(nn.Module):
         mask = mask | ~mask.any(1, keepdim=True)  # a sample with nothing real still attends somewhere
         kv = []
         for block in self.blocks:
-            x, layer_kv = checkpoint(block, x, mask) if checkpoint else block(x, mask)
+            x, layer_kv = block(x, mask)
             kv.append(layer_kv)
         return kv, mask
