@@ -7,8 +7,10 @@ whatever dtype the checkpoint stores (the trainer's precision policy casts for c
 language-model head is dropped: LoLA reads the per-layer keys and values, never the logits.
 
 Each text layer's K_i, V_i ([B, N_v, T, H], after rotary embedding, exactly what the KV cache
-would hold) are captured by the attention function itself, so they are the tensors of the
-forward pass that builds the graph; an activation-checkpointing recompute does not record.
+would hold) are captured by the attention function and returned by the layer's unit (`KVLayer`)
+beside its hidden state: SALR's gradients enter the layer through them (the last layer's
+output feeds nothing), so FSDP2 must see them as the unit's outputs to gather its weights for
+backward. `KVTap` hands the hidden state on to the model's own layer loop.
 
 Without `pretrained`, the module tree is built from the config's sizes (the parameter report and
 the memory plan, on the meta device); it has no tokenizer and cannot run.
@@ -26,6 +28,40 @@ from lola_data.train.config import VLMConfig
 
 _ATTENTION = "lola_kv"  # sdpa, plus recording the text layers' K, V
 _RECORD: contextvars.ContextVar[dict | None] = contextvars.ContextVar("lola_kv_record", default=None)
+_COLLECT: contextvars.ContextVar[dict | None] = contextvars.ContextVar("lola_kv_collect", default=None)
+
+
+class KVLayer(nn.Module):
+    """A decoder layer that returns (hidden state, K, V): the shard and checkpoint unit."""
+
+    def __init__(self, layer: nn.Module):
+        super().__init__()
+        self.inner = layer
+
+    def forward(self, *args, **kwargs):
+        record: dict = {}
+        token = _RECORD.set(record)
+        try:
+            hidden = self.inner(*args, **kwargs)
+        finally:
+            _RECORD.reset(token)
+        (k, v), = record.values()
+        return hidden, k, v
+
+
+class KVTap(nn.Module):
+    """Sits in the model's layer list: runs the unit, keeps K, V for LoLA, passes the hidden state on."""
+
+    def __init__(self, layer: nn.Module, index: int):
+        super().__init__()
+        self.layer, self.index = KVLayer(layer), index
+
+    def forward(self, *args, **kwargs):
+        hidden, k, v = self.layer(*args, **kwargs)
+        collect = _COLLECT.get()
+        if collect is not None:
+            collect[self.index] = (k, v)
+        return hidden
 
 
 def _register_attention() -> None:
@@ -101,7 +137,7 @@ class QwenVLM(nn.Module):
         from transformers.models.qwen2_5_vl.modeling_qwen2_5_vl import Qwen2_5_VLDecoderLayer, Qwen2_5_VLVisionBlock
 
         self.cfg, self.inputs = cfg, None
-        self.unit_classes = (Qwen2_5_VLDecoderLayer, Qwen2_5_VLVisionBlock)
+        self.unit_classes = (KVLayer, Qwen2_5_VLVisionBlock)
         if cfg.pretrained and torch.empty(0).device.type != "meta":
             self.model, tokenizer, processor = load_pretrained(cfg.pretrained)
         else:
@@ -114,11 +150,13 @@ class QwenVLM(nn.Module):
         self.num_layers = c.text_config.num_hidden_layers
         self.num_kv_heads = c.text_config.num_key_value_heads
         self.head_dim = cfg.head_dim
+        layers = self.model.language_model.layers
+        for i, layer in enumerate(layers):
+            if not isinstance(layer, Qwen2_5_VLDecoderLayer):
+                raise LolaDataError(f"{cfg.pretrained}: unexpected text layer {type(layer).__name__}")
+            layers[i] = KVTap(layer, i)
         if tokenizer is not None:
             self.inputs = _inputs(cfg, self.model, tokenizer, processor)
-
-    def units(self) -> list[nn.Module]:
-        return [*self.model.language_model.layers, *self.model.visual.blocks]
 
     def embeddings(self) -> list[nn.Module]:
         return [self.model.language_model.embed_tokens, self.model.visual.patch_embed]
@@ -127,13 +165,31 @@ class QwenVLM(nn.Module):
         if self.inputs is None:
             raise LolaDataError("the qwen2_5_vl backbone runs from a checkpoint: set `pretrained:` or --vlm PATH")
         args, attention = self.inputs(batch, use_history)
-        record: dict = {}
-        token = _RECORD.set(record)
+        args["mm_encoder_outputs"] = self._vision(args)
+        collect: dict = {}
+        token = _COLLECT.set(collect)
         try:
             self.model(**args, use_cache=False)
         finally:
-            _RECORD.reset(token)
-        return [record[i] for i in range(self.num_layers)], attention
+            _COLLECT.reset(token)
+        return [collect[i] for i in range(self.num_layers)], attention
+
+
+    def _vision(self, args: dict) -> dict:
+        """The views and the video through the vision tower in one call (each block runs once per
+        step, as a shard unit must), split back into the model's image and video features."""
+        from transformers.modeling_outputs import BaseModelOutputWithPooling
+
+        pixels, grids = [args.pop("pixel_values")], [args["image_grid_thw"]]
+        if "pixel_values_videos" in args:
+            pixels.append(args.pop("pixel_values_videos"))
+            grids.append(args["video_grid_thw"])
+        merged = self.model.visual(torch.cat(pixels), grid_thw=torch.cat(grids)).pooler_output
+        n_image = int((args["image_grid_thw"].prod(-1) // self.model.visual.spatial_merge_size ** 2).sum())
+        out = {"image": BaseModelOutputWithPooling(pooler_output=(merged[:n_image],))}
+        if len(pixels) > 1:
+            out["video"] = BaseModelOutputWithPooling(pooler_output=(merged[n_image:],))
+        return out
 
 
 def _inputs(cfg: VLMConfig, model, tokenizer, processor):
