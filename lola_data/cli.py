@@ -144,23 +144,50 @@ def _train(args: argparse.Namespace) -> None:
     from lola_data.train.config import load_config
 
     cfg = load_config(args.config)
-    model = replace(cfg.model, salr=cfg.model.salr and not args.no_salr, history=cfg.model.history and not args.no_history,
+    vlm = cfg.model.vlm
+    if args.vlm or args.history_as:
+        if vlm.kind != "qwen2_5_vl":
+            raise LolaDataError(f"{args.config}: --vlm and --history-as need a qwen2_5_vl backbone, not {vlm.kind}")
+        vlm = replace(vlm, pretrained=args.vlm or vlm.pretrained, history_as=args.history_as or vlm.history_as)
+    model = replace(cfg.model, vlm=vlm, salr=cfg.model.salr and not args.no_salr,
+                    history=cfg.model.history and not args.no_history, use_state=cfg.model.use_state and not args.no_state,
                     freeze_vlm=cfg.model.freeze_vlm or args.freeze_vlm)
     cfg = replace(cfg, model=model, steps=args.steps or cfg.steps, global_batch=args.global_batch or cfg.global_batch,
                   strategy=args.strategy or cfg.strategy)
-    if args.params:
-        from lola_data.train.report import parameter_report, render_report
-
-        print(render_report(args.config, parameter_report(cfg.model)))
+    if args.params or args.plan:
+        _train_report(args, cfg)
         return
     if not args.store or not args.spec or not args.out:
-        raise LolaDataError("train needs --store, --spec and --out (or --params for the parameter report)")
+        raise LolaDataError("train needs --store, --spec and --out (or --params / --plan)")
     from lola_data.train.trainer import train
 
-    result = train(cfg, args.store, args.spec, args.out, resume=not args.fresh, overfit=args.overfit)
+    result = train(cfg, args.store, args.spec, args.out, resume=not args.fresh, overfit=args.overfit,
+                   init=args.init_from)
     if result.losses:
         print(f"trained {result.steps} steps: loss {result.losses[0]:.4f} -> {result.losses[-1]:.4f}, "
               f"{result.samples_per_second:.1f} samples/s; curve: {result.out / 'loss.png'}")
+
+
+def _train_report(args: argparse.Namespace, cfg) -> None:
+    from lola_data.train.plan import memory_plan, parse_bytes, token_budget
+    from lola_data.train.report import parameter_report, render_report
+
+    tokens = token_budget(cfg) if cfg.model.vlm.kind == "qwen2_5_vl" else None
+    if args.params:
+        print(render_report(args.config, parameter_report(cfg.model), tokens))
+    if args.plan:
+        if tokens is None:
+            raise LolaDataError(f"{args.config}: --plan sizes the qwen2_5_vl backbone; this config is {cfg.model.vlm.kind}")
+        gpus, per_node = args.gpus, args.gpus_per_node
+        if gpus < 1 or per_node < 1 or gpus % min(per_node, gpus):
+            raise LolaDataError(f"--gpus {gpus} must be a positive multiple of --gpus-per-node {per_node}")
+        if cfg.global_batch % gpus:
+            raise LolaDataError(f"{args.config}: global batch {cfg.global_batch} does not split over {gpus} GPUs")
+        try:
+            memory = parse_bytes(args.gpu_memory)
+        except ValueError:
+            raise LolaDataError(f"--gpu-memory {args.gpu_memory!r}: expected a size such as 40GiB or 80GB") from None
+        print(memory_plan(cfg, gpus, per_node, memory).render(args.config, tokens))
 
 
 def _add_train(sub) -> None:
@@ -172,12 +199,20 @@ def _add_train(sub) -> None:
     s.add_argument("--steps", type=int)
     s.add_argument("--global-batch", type=int)
     s.add_argument("--strategy", choices=["ddp", "fsdp"])
+    s.add_argument("--vlm", help="Qwen2.5-VL checkpoint: hub id or directory (overrides the config's pretrained)")
+    s.add_argument("--history-as", choices=["video", "images"], help="the history as one video (default) or images")
+    s.add_argument("--init-from", help="start from a LoLA run's weights (RUN or RUN/checkpoint.pt), not its state")
     s.add_argument("--no-salr", action="store_true", help="ablation: an MLP head adapter instead of SALR")
     s.add_argument("--no-history", action="store_true", help="ablation: current frames only")
+    s.add_argument("--no-state", action="store_true", help="ablation: no robot state (LIBERO 'w/o state')")
     s.add_argument("--freeze-vlm", action="store_true", help="ablation: do not train the VLM")
     s.add_argument("--overfit", action="store_true", help="train on the first batch only (a sanity check)")
     s.add_argument("--fresh", action="store_true", help="ignore an existing checkpoint in --out")
     s.add_argument("--params", action="store_true", help="print the parameter count per component and exit")
+    s.add_argument("--plan", action="store_true", help="print the per-GPU memory plan and exit")
+    s.add_argument("--gpus", type=int, default=32, help="--plan: GPUs in the run")
+    s.add_argument("--gpus-per-node", type=int, default=8, help="--plan: GPUs per node (the shard group)")
+    s.add_argument("--gpu-memory", default="40GiB", help="--plan: memory per GPU")
     s.set_defaults(func=_train)
 
 

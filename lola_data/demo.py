@@ -42,6 +42,8 @@ from teleop.recorder import record
 from teleop.sim import SimFranka
 
 DEMO_SPEC = Path(__file__).parents[1] / "mixtures" / "demo.yaml"
+FINETUNE_SPEC = Path(__file__).parents[1] / "mixtures" / "finetune_franka.yaml"
+FINETUNE_STEPS = 6
 # two scripted teleop episodes on the simulated FR3 (the Xbox mapping: stick, triggers, A, X)
 TELEOP = [("pick up the red block", ["reach the block", "lift it"],
            [{"seconds": 1.2, "left_y": 0.7, "left_x": -0.5}, {"seconds": 0.8, "left_trigger": 1.0},
@@ -133,12 +135,16 @@ def run(out: Path, length: int = 40, seed: int = 0, samples: int = 2048, train_s
     head, tail = sum(run.losses[:5]) / 5, sum(run.losses[-5:]) / 5
     print(f"      loss {head:.3f} (first 5 steps) -> {tail:.3f} (last 5), {run.samples_per_second:.1f} samples/s; "
           f"curve: {out / 'train' / 'loss.png'}")
+    print(f"      fine-tuning that run for {FINETUNE_STEPS} steps on the Franka teleop data ({FINETUNE_SPEC.name})")
+    tuned = train(replace(cfg, steps=FINETUNE_STEPS, warmup=2, ckpt_every=FINETUNE_STEPS), store, FINETUNE_SPEC,
+                  out / "finetune", init=out / "train")
     report = {"store": str(store), "write_seconds": round(write_s, 3), "frames": frames, "validate": summary,
               "oxe": {k: oxe[k] for k in ("datasets", "episodes", "frames", "episodes_per_second")},
               "agibot": {"episodes": agibot["episodes"], "skipped": agibot["skipped"]},
               "franka": {"logs": len(franka["logs"]), "frames": sum(x["frames"] for x in franka["logs"])},
               "train": {"steps": run.steps, "loss_first5": head, "loss_last5": tail,
                         "samples_per_second": run.samples_per_second},
+              "finetune": {"steps": tuned.steps, "losses": tuned.losses},
               "mix": {"samples": mix["samples"], "samples_per_second": mix["samples_per_second"],
                       "max_running_deviation": mix["max_running_deviation"]}}
     (reports / "demo.json").write_text(json.dumps(report, indent=2))

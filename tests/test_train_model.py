@@ -9,12 +9,13 @@ import pytest
 import torch
 
 from lola_data.stream import StreamPlan
-from lola_data.train.config import VLMConfig, load_config
+from lola_data.train.config import load_config
 from lola_data.train.model import LoLA, draw_noise
 from lola_data.train.report import parameter_report
 from lola_data.train.salr import SALR
 from lola_data.train.trainer import train
 from train_helpers import ACTION_DIM, HORIZON, small_store, tiny
+from train_qwen_checkpoint import qwen_train_config, tiny_qwen_checkpoint
 
 
 @pytest.fixture(scope="module")
@@ -44,17 +45,10 @@ def test_salr_tensors_follow_the_formulas():
     assert torch.allclose(k_a, torch.einsum("bjth,aj->bath", k_star, salr.compress_k), atol=1e-6)
 
 
-def _qwen_cfg(cfg):
-    vlm = VLMConfig(kind="qwen2_5_vl", layers=2, hidden=64, heads=4, kv_heads=2, head_dim=16, intermediate=128,
-                    vocab=512, vision={"depth": 1, "hidden_size": 32, "intermediate_size": 64, "num_heads": 2,
-                                       "fullatt_block_indexes": [0]})
-    return replace(cfg, model=replace(cfg.model, vlm=vlm))
-
-
 @pytest.mark.parametrize("backbone", ["tiny", "qwen2_5_vl"])
 def test_every_layer_gives_kv_of_the_right_shapes_for_both_backbones(data, backbone):
     _, _, batch = data
-    cfg = tiny() if backbone == "tiny" else _qwen_cfg(tiny())
+    cfg = tiny() if backbone == "tiny" else qwen_train_config(tiny(), tiny_qwen_checkpoint())
     model = LoLA(cfg.model, views=3, history=25)
     kv, mask = model.vlm(batch)
     b, t = mask.shape

@@ -13,7 +13,9 @@ model:
     head_dim: 128
     intermediate: 18944
     vocab: 152064
-    pretrained: Qwen/Qwen2.5-VL-7B-Instruct   # loaded when training; the parameter report builds from sizes
+    pretrained: Qwen/Qwen2.5-VL-7B-Instruct   # hub id or directory (--vlm); --params/--plan build from the sizes
+    history_as: video     # the 25 history frames as one video (--history-as images: 25 images)
+    text_tokens: 48       # instruction tokens the memory plan assumes (instructions are never cut)
     vision: {depth: 32, hidden_size: 1280, intermediate_size: 3420, num_heads: 16, out_hidden_size: 3584,
              patch_size: 14, spatial_merge_size: 2, temporal_patch_size: 2, window_size: 112,
              fullatt_block_indexes: [7, 15, 23, 31]}
