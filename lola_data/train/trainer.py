@@ -43,7 +43,8 @@ class RunResult:
 
 def _setup_distributed() -> tuple[int, int, torch.device]:
     world = int(os.environ.get("WORLD_SIZE", 1))
-    if world > 1 and not dist.is_initialized():
+    # under torchrun even one process joins a group, so FSDP2 (and its precision policy) runs on one GPU
+    if (world > 1 or "TORCHELASTIC_RUN_ID" in os.environ) and not dist.is_initialized():
         dist.init_process_group("nccl" if torch.cuda.is_available() else "gloo")
     rank = dist.get_rank() if dist.is_initialized() else 0
     if torch.cuda.is_available():
@@ -60,7 +61,7 @@ def _all_sum(x: torch.Tensor) -> torch.Tensor:
 
 
 def _wrap(model: nn.Module, cfg: TrainConfig, device: torch.device, world: int) -> nn.Module:
-    if world == 1:
+    if not dist.is_initialized():
         return model
     if cfg.strategy == "ddp":
         from torch.nn.parallel import DistributedDataParallel as DDP
@@ -171,7 +172,7 @@ def train(cfg: TrainConfig, store: str | Path, spec: str | Path, out: str | Path
         init_from(model, init)
         log(f"initialized the model from {init}")
     model = _wrap(model.to(device), cfg, device, world)
-    if cfg.strategy == "fsdp" and world > 1 and rank == 0:
+    if cfg.strategy == "fsdp" and dist.is_initialized() and rank == 0:
         from lola_data.train.sharding import fsdp_unit_count
 
         log(f"fsdp: {fsdp_unit_count(model)} units")

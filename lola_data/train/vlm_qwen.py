@@ -180,14 +180,15 @@ class QwenVLM(nn.Module):
         step, as a shard unit must), split back into the model's image and video features."""
         from transformers.modeling_outputs import BaseModelOutputWithPooling
 
-        pixels, grids = [args.pop("pixel_values")], [args["image_grid_thw"]]
+        clips, grids = [args.pop("pixel_values")], [args["image_grid_thw"]]
         if "pixel_values_videos" in args:
-            pixels.append(args.pop("pixel_values_videos"))
+            clips.append(args.pop("pixel_values_videos"))
             grids.append(args["video_grid_thw"])
-        merged = self.model.visual(torch.cat(pixels), grid_thw=torch.cat(grids)).pooler_output
+        pixels = torch.cat(clips).type(self.model.visual.dtype)  # as the model's get_image_features casts
+        merged = self.model.visual(pixels, grid_thw=torch.cat(grids)).pooler_output
         n_image = int((args["image_grid_thw"].prod(-1) // self.model.visual.spatial_merge_size ** 2).sum())
         out = {"image": BaseModelOutputWithPooling(pooler_output=(merged[:n_image],))}
-        if len(pixels) > 1:
+        if len(clips) > 1:
             out["video"] = BaseModelOutputWithPooling(pooler_output=(merged[n_image:],))
         return out
 
