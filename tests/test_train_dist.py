@@ -12,23 +12,14 @@ from pathlib import Path
 import pytest
 import torch
 
-from train_helpers import small_store
-
-TARGET = str(Path(__file__).with_name("train_target.py"))
+from train_helpers import TARGET, small_store
+from train_helpers import run_target as _run
+from train_qwen_checkpoint import tiny_qwen_checkpoint
 
 
 @pytest.fixture(scope="module")
 def data(tmp_path_factory):
     return small_store(tmp_path_factory.mktemp("dist"))
-
-
-def _run(args: list[str], nproc: int = 1, port: int = 29531) -> str:
-    cmd = [sys.executable, TARGET, *args] if nproc == 1 else \
-        [sys.executable, "-m", "torch.distributed.run", "--nproc_per_node", str(nproc), "--master_port", str(port),
-         TARGET, *args]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    return proc.stdout
 
 
 def _params(out: Path) -> dict:
@@ -49,18 +40,22 @@ def test_two_process_ddp_equals_one_process_with_the_same_global_batch(data, tmp
 def test_fsdp_on_cpu_with_gloo(data, tmp_path):
     """FSDP (full sharding on one node) runs on CPU with gloo and matches DDP's losses."""
     store, spec = data
-    ddp = _run([str(store), str(spec), str(tmp_path / "ddp"), "3", "ddp"], nproc=2, port=29533)
-    fsdp = _run([str(store), str(spec), str(tmp_path / "fsdp"), "3", "fsdp"], nproc=2, port=29535)
+    ddp = _run([str(store), str(spec), str(tmp_path / "ddp"), "3", "ddp"], nproc=2)
+    fsdp = _run([str(store), str(spec), str(tmp_path / "fsdp"), "3", "fsdp"], nproc=2)
     losses = [[float(x) for x in out.split("LOSSES")[1].split()] for out in (ddp, fsdp)]
     assert losses[0] == pytest.approx(losses[1], rel=1e-4)
 
 
-def test_a_killed_run_resumes_to_the_same_losses(data, tmp_path):
+@pytest.mark.parametrize("backbone", ["tiny", "qwen"])
+def test_a_killed_run_resumes_to_the_same_losses(data, tmp_path, backbone):
     store, spec = data
-    full = _run([str(store), str(spec), str(tmp_path / "full"), "8", "ddp"])
+    extra = ["qwen"] if backbone == "qwen" else []
+    if backbone == "qwen":
+        tiny_qwen_checkpoint()  # built before the runs, not inside the one that gets killed
+    full = _run([str(store), str(spec), str(tmp_path / "full"), "8", "ddp", *extra])
     want = [float(x) for x in full.split("LOSSES")[1].split()]
     out = tmp_path / "killed"
-    proc = subprocess.Popen([sys.executable, TARGET, str(store), str(spec), str(out), "8", "ddp"],
+    proc = subprocess.Popen([sys.executable, TARGET, str(store), str(spec), str(out), "8", "ddp", *extra],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.time() + 300
     while time.time() < deadline and proc.poll() is None:
@@ -72,6 +67,6 @@ def test_a_killed_run_resumes_to_the_same_losses(data, tmp_path):
     proc.wait()
     step = torch.load(out / "checkpoint.pt", weights_only=False)["step"]
     assert 2 <= step < 8 or step == 8
-    resumed = _run([str(store), str(spec), str(out), "8", "ddp"])
+    resumed = _run([str(store), str(spec), str(out), "8", "ddp", *extra])
     got = [float(x) for x in resumed.split("LOSSES")[1].split()]
     assert len(got) == 8 and got == pytest.approx(want, rel=1e-6, abs=1e-9)

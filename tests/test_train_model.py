@@ -14,16 +14,13 @@ from lola_data.train.model import LoLA, draw_noise
 from lola_data.train.report import parameter_report
 from lola_data.train.salr import SALR
 from lola_data.train.trainer import train
-from train_helpers import ACTION_DIM, HORIZON, small_store, tiny
+from train_helpers import ACTION_DIM, HORIZON, store_and_batch, tiny
 from train_qwen_checkpoint import qwen_train_config, tiny_qwen_checkpoint
 
 
 @pytest.fixture(scope="module")
 def data(tmp_path_factory):
-    root = tmp_path_factory.mktemp("train")
-    store, spec = small_store(root)
-    plan = StreamPlan(store, spec, 8)
-    return store, spec, plan.assembler.batch(plan.schedule.rows(0))
+    return store_and_batch(tmp_path_factory.mktemp("train"))
 
 
 def test_salr_tensors_follow_the_formulas():

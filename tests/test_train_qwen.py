@@ -10,10 +10,8 @@ import pytest
 import torch
 from safetensors.torch import load_file
 
-from lola_data.stream import StreamPlan
 from lola_data.train.model import LoLA, draw_noise
-from test_train_dist import _run
-from train_helpers import ACTION_DIM, HORIZON, small_store, tiny
+from train_helpers import ACTION_DIM, HORIZON, run_target, store_and_batch, tiny
 from train_qwen_checkpoint import qwen_train_config, tiny_qwen_checkpoint
 
 
@@ -24,10 +22,7 @@ def ckpt():
 
 @pytest.fixture(scope="module")
 def data(tmp_path_factory):
-    root = tmp_path_factory.mktemp("qwen")
-    store, spec = small_store(root)
-    plan = StreamPlan(store, spec, 8)
-    return store, spec, plan.assembler.batch(plan.schedule.rows(0))
+    return store_and_batch(tmp_path_factory.mktemp("qwen"))
 
 
 def _model(ckpt, checkpointing=False, **vlm):
@@ -140,8 +135,8 @@ def test_activation_checkpointing_recomputes_every_vlm_layer(ckpt, data):
 
 def test_fsdp2_over_a_bf16_checkpoint_matches_ddp(ckpt, data, tmp_path):
     store, spec, _ = data
-    ddp = _run([str(store), str(spec), str(tmp_path / "ddp"), "2", "ddp", "qwen"], nproc=2, port=29541)
-    fsdp = _run([str(store), str(spec), str(tmp_path / "fsdp"), "2", "fsdp", "qwen"], nproc=2, port=29543)
+    ddp = run_target([str(store), str(spec), str(tmp_path / "ddp"), "2", "ddp", "qwen"], nproc=2)
+    fsdp = run_target([str(store), str(spec), str(tmp_path / "fsdp"), "2", "fsdp", "qwen"], nproc=2)
     # 2 decoder layers + 2 vision blocks + 2 state + 2 expert blocks + 2 embeddings + the root
     assert "fsdp: 11 units" in fsdp
     losses = [[float(x) for x in out.split("LOSSES")[1].split()] for out in (ddp, fsdp)]

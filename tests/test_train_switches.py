@@ -13,15 +13,12 @@ from lola_data.train.config import load_config
 from lola_data.train.model import LoLA, draw_noise
 from lola_data.train.plan import memory_plan, parse_bytes
 from lola_data.train.trainer import train
-from train_helpers import ACTION_DIM, HORIZON, small_store, tiny
+from train_helpers import ACTION_DIM, HORIZON, store_and_batch, tiny
 
 
 @pytest.fixture(scope="module")
 def data(tmp_path_factory):
-    root = tmp_path_factory.mktemp("switches")
-    store, spec = small_store(root)
-    plan = StreamPlan(store, spec, 8)
-    return store, spec, plan.assembler.batch(plan.schedule.rows(0))
+    return store_and_batch(tmp_path_factory.mktemp("switches"))
 
 
 def test_without_state_the_prediction_ignores_the_state(data):
@@ -88,3 +85,17 @@ def test_the_memory_plan_of_the_paper_s_run(capsys):
     assert "tokens per sample: " in out and "history 210" in out  # 13 video groups x 16 + markers
     assert main(["train", "--config", "lola-10b", "--plan", "--gpu-memory", "forty"]) == 1
     assert "--gpu-memory 'forty'" in capsys.readouterr().err
+
+
+def test_a_missing_vlm_checkpoint_is_a_one_line_error(data, tmp_path, capsys):
+    store, spec, _ = data
+    cfg = tmp_path / "qwen.yaml"
+    cfg.write_text("model:\n  vlm: {kind: qwen2_5_vl}\n  state_dim: 6\n  action: {horizon: 8, dim: 4}\n"
+                   "global_batch: 8\n")
+    missing = tmp_path / "no-such-checkpoint"
+    assert main(["train", "--config", str(cfg), "--vlm", str(missing), "--store", str(store), "--spec", str(spec),
+                 "--out", str(tmp_path / "run"), "--steps", "1"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith(f"lola-data: error: {missing}: cannot load a Qwen2.5-VL checkpoint")
+    assert main(["train", "--config", "tiny", "--vlm", str(missing), "--params"]) == 1
+    assert "need a qwen2_5_vl backbone" in capsys.readouterr().err

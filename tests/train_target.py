@@ -1,5 +1,6 @@
 """Run by tests/test_train_dist.py and tests/test_train_qwen.py, alone or under torchrun: train the
-tiny config (or the tiny Qwen2.5-VL checkpoint as backbone) and leave the checkpoint in OUT.
+tiny config (or, with `qwen`, the tiny Qwen2.5-VL checkpoint as backbone and activation
+checkpointing on) and leave the checkpoint in OUT.
 Usage: train_target.py STORE SPEC OUT STEPS STRATEGY [qwen]"""
 
 import sys
@@ -14,6 +15,6 @@ from lola_data.train.trainer import train  # noqa: E402
 store, spec, out, steps, strategy = sys.argv[1:6]
 cfg = replace(tiny(steps=int(steps)), strategy=strategy, ckpt_every=2)
 if sys.argv[6:] == ["qwen"]:
-    cfg = qwen_train_config(cfg, tiny_qwen_checkpoint())
+    cfg = replace(qwen_train_config(cfg, tiny_qwen_checkpoint()), activation_checkpointing=True)
 result = train(cfg, store, spec, out, log=lambda *a: print(*a, flush=True))
 print("LOSSES", " ".join(f"{x:.10f}" for x in result.losses), flush=True)
