@@ -1,4 +1,4 @@
-"""A tiny Qwen2.5-VL checkpoint directory, built offline once (build/test-qwen2.5-vl-tiny): random
+"""A tiny Qwen2.5-VL checkpoint directory, built offline once (build/test-qwen2.5-vl-tiny-<hash>): random
 tiny weights stored in bf16 with `save_pretrained`, a byte-level BPE tokenizer trained with
 `tokenizers` and saved as the Qwen2 tokenizer with Qwen's special tokens, and the Qwen2-VL
 image-processor config. The trainer loads it exactly as it loads `Qwen/Qwen2.5-VL-7B-Instruct`.
@@ -7,6 +7,7 @@ Run as a script to (re)build it and print its path."""
 
 from __future__ import annotations
 
+import hashlib
 import os
 import shutil
 import tempfile
@@ -14,7 +15,8 @@ from dataclasses import replace
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1] / "build"
-NAME = "test-qwen2.5-vl-tiny-v1"
+# keyed by this file's text, so an edited recipe never reuses a stale build
+NAME = "test-qwen2.5-vl-tiny-" + hashlib.sha1(Path(__file__).read_bytes()).hexdigest()[:10]
 SPECIAL = ["<|endoftext|>", "<|im_start|>", "<|im_end|>", "<|object_ref_start|>", "<|object_ref_end|>",
            "<|box_start|>", "<|box_end|>", "<|quad_start|>", "<|quad_end|>", "<|vision_start|>", "<|vision_end|>",
            "<|vision_pad|>", "<|image_pad|>", "<|video_pad|>"]
