@@ -101,9 +101,10 @@ def test_training_loss_falls_on_the_mixture_and_ablations_run(data, tmp_path):
 
 def test_lola_10b_builds_on_the_meta_device_at_about_10b_parameters():
     report = parameter_report(load_config("lola-10b").model)
-    assert 7.5e9 < report["vlm"] < 9.0e9  # Qwen2.5-VL-7B with its vision tower: ~8.3B
+    # Qwen2.5-VL-7B with its vision tower, without the LM head (152064 x 3584 = 545 M)
+    assert report["vlm"] == 8_292_166_656 - 152_064 * 3_584
     assert report["state_transformer"] > 2e8 and report["action_expert"] > 4e8
-    assert 9e9 < report["total"] < 11e9, report
+    assert 8.5e9 < report["total"] < 11e9, report
 
 
 def test_a_damaged_checkpoint_is_a_one_line_error(data, tmp_path, capsys):
