@@ -6,14 +6,22 @@
 # CUDA's allocator at the 7B's real widths (benchmarks/gpu_memory.py).
 #
 #   bash benchmarks/gpu_check.sh            # from the repository root; writes build/gpu-check
+#   DRY_RUN_CPU=1 STEPS=3 bash benchmarks/gpu_check.sh   # the same commands on CPU (no CUDA checked)
 set -euo pipefail
 PY=${PY:-.venv/bin/python}
 OUT=${OUT:-build/gpu-check}
+STEPS=${STEPS:-20}
+DEVICE=cuda
+[ "${DRY_RUN_CPU:-0}" = 1 ] && DEVICE=cpu
 export PYTHONPATH="$PWD${PYTHONPATH:+:$PYTHONPATH}"
 rm -rf "$OUT" && mkdir -p "$OUT"
 
 echo "== device"
-$PY -c "import torch; assert torch.cuda.is_available(), 'no CUDA device'; print(torch.__version__, torch.cuda.get_device_name(0))"
+if [ "$DEVICE" = cuda ]; then
+  $PY -c "import torch; assert torch.cuda.is_available(), 'no CUDA device'; print(torch.__version__, torch.cuda.get_device_name(0))"
+else
+  echo "dry run on CPU: the commands run, no CUDA path is exercised"
+fi
 
 echo "== tiny Qwen2.5-VL checkpoint (offline) and a small store"
 CKPT=$($PY tests/train_qwen_checkpoint.py | tail -1)
@@ -30,14 +38,14 @@ model:
   state: {layers: 2, hidden: 64, heads: 4, tokens: 4}
   action: {layers: 2, hidden: 64, heads: 4, kv_heads: 2, horizon: 8, dim: 4}
   state_dim: 6
-steps: 20
+steps: $STEPS
 global_batch: 8
 lr: 1.0e-3
 warmup: 2
 activation_checkpointing: true
 bf16: true
 log_every: 5
-ckpt_every: 10
+ckpt_every: $(( STEPS / 2 > 0 ? STEPS / 2 : 1 ))
 YAML
 ARGS=(--config "$OUT/qwen-tiny.yaml" --vlm "$CKPT" --store "$OUT/store" --spec "$OUT/spec.yaml")
 
@@ -54,9 +62,13 @@ gap = max(abs(x - y) / max(abs(x), 1e-6) for x, y in zip(a, b))
 print(f"plain {a[0]:.4f} -> {a[-1]:.4f}; fsdp {b[0]:.4f} -> {b[-1]:.4f}; largest relative gap {gap:.3%} (bf16)")
 assert gap < 0.05, "FSDP2 and the plain path disagree beyond bf16 noise"
 PY
-echo "== resume after the run (the checkpoint of step 20 reloads on CUDA)"
-$PY -m lola_data.cli train "${ARGS[@]}" --out "$OUT/fsdp" --strategy ddp --steps 22
+echo "== resume after the run (the FSDP2 run's checkpoint reloads in a plain process, 2 more steps)"
+$PY -m lola_data.cli train "${ARGS[@]}" --out "$OUT/fsdp" --strategy ddp --steps $(( STEPS + 2 ))
 
 echo "== memory plan vs CUDA allocator (lola-10b widths, 2 layers each)"
-$PY benchmarks/gpu_memory.py --layers 2 --micro 2 4
+if [ "$DEVICE" = cuda ]; then
+  $PY benchmarks/gpu_memory.py --layers 2 --micro 2 4
+else
+  $PY benchmarks/gpu_memory.py --layers 1 --micro 1 --device cpu
+fi
 echo "gpu check passed"
