@@ -152,6 +152,7 @@ def init_from(model: nn.Module, run: str | Path) -> None:
 
 def train(cfg: TrainConfig, store: str | Path, spec: str | Path, out: str | Path, *, resume: bool = True,
           overfit: bool = False, init: str | Path | None = None, log=print) -> RunResult:
+    owns_group = not dist.is_initialized()
     rank, world, device = _setup_distributed()
     out = Path(out)
     if rank == 0:
@@ -234,6 +235,9 @@ def train(cfg: TrainConfig, store: str | Path, spec: str | Path, out: str | Path
                                                         "samples_per_second": result.samples_per_second,
                                                         "dataset_counts": result.dataset_counts}, indent=1))
         plot_losses(losses, out / "loss.png", cfg)
+    if owns_group and dist.is_initialized():  # a group this run created ends with it, on every rank together
+        dist.barrier()
+        dist.destroy_process_group()
     return result
 
 
