@@ -291,26 +291,30 @@ def _train(args: argparse.Namespace) -> None:
         raise LolaDataError(f"--config: no training config {args.config!r}{did_you_mean(args.config, known)}; "
                             f"or pass a YAML path")
     cfg = load_config(args.config)
-    model = replace(cfg.model, salr=cfg.model.salr and not args.no_salr, history=cfg.model.history and not args.no_history,
+    vlm = cfg.model.vlm
+    if args.vlm or args.history_as:
+        if vlm.kind != "qwen2_5_vl":
+            raise LolaDataError(f"{args.config}: --vlm and --history-as need a qwen2_5_vl backbone, not {vlm.kind}")
+        vlm = replace(vlm, pretrained=args.vlm or vlm.pretrained, history_as=args.history_as or vlm.history_as)
+    model = replace(cfg.model, vlm=vlm, salr=cfg.model.salr and not args.no_salr,
+                    history=cfg.model.history and not args.no_history, use_state=cfg.model.use_state and not args.no_state,
                     freeze_vlm=cfg.model.freeze_vlm or args.freeze_vlm)
     cfg = replace(cfg, model=model, steps=_given(args.steps, cfg.steps),
                   global_batch=_given(args.batch_size, cfg.global_batch), seed=_given(args.seed, cfg.seed),
                   num_workers=_given(args.workers, cfg.num_workers), strategy=_given(args.strategy, cfg.strategy))
-    if args.params:
-        from lola_data.train.report import parameter_report, render_report
-
-        print(render_report(args.config, parameter_report(cfg.model)))
+    if args.params or args.plan:
+        _train_report(args, cfg)
         return
     missing = [f"--{k}" for k in ("store", "spec", "out") if getattr(args, k) is None]
     if missing:
-        raise LolaDataError(f"train needs {', '.join(missing)} (or --params for the parameter report alone)")
+        raise LolaDataError(f"train needs {', '.join(missing)} (or --params / --plan for the reports alone)")
     from lola_data.train.trainer import train
 
     source = "--batch-size" if args.batch_size is not None else f"config {args.config}"
     print(f"train: config {args.config}, {cfg.steps} steps, global batch {cfg.global_batch} ({source}), "
           f"seed {cfg.seed}, {cfg.num_workers} DataLoader workers -> {args.out}")
     result = train(cfg, args.store, args.spec, args.out, resume=not args.fresh, overfit=args.overfit,
-                   allow_missing=args.allow_missing)
+                   allow_missing=args.allow_missing, init=args.init_from)
     if result.dataset_counts:  # batches this run trained on (a finished run resumed trains none)
         print(f"trained to step {result.steps}: loss {result.losses[0]:.4f} -> {result.losses[-1]:.4f}, "
               f"{result.samples_per_second:.1f} samples/s; checkpoint: {result.out / 'checkpoint.pt'}; "
@@ -341,11 +345,33 @@ def _data_flags(s: argparse.ArgumentParser, defaults_from: str, workers_default:
                    help="renormalize over the spec's datasets present in the store, with a warning")
 
 
+def _train_report(args: argparse.Namespace, cfg) -> None:
+    from lola_data.train.plan import memory_plan, parse_bytes, token_budget
+    from lola_data.train.report import parameter_report, render_report
+
+    tokens = token_budget(cfg) if cfg.model.vlm.kind == "qwen2_5_vl" else None
+    if args.params:
+        print(render_report(args.config, parameter_report(cfg.model), tokens))
+    if args.plan:
+        if tokens is None:
+            raise LolaDataError(f"{args.config}: --plan sizes the qwen2_5_vl backbone; this config is {cfg.model.vlm.kind}")
+        gpus, per_node = args.gpus, args.gpus_per_node
+        if gpus < 1 or per_node < 1 or gpus % min(per_node, gpus):
+            raise LolaDataError(f"--gpus {gpus} must be a positive multiple of --gpus-per-node {per_node}")
+        if cfg.global_batch % gpus:
+            raise LolaDataError(f"{args.config}: global batch {cfg.global_batch} does not split over {gpus} GPUs")
+        try:
+            memory = parse_bytes(args.gpu_memory)
+        except ValueError:
+            raise LolaDataError(f"--gpu-memory {args.gpu_memory!r}: expected a size such as 40GiB or 80GB") from None
+        print(memory_plan(cfg, gpus, per_node, memory).render(args.config, tokens))
+
+
 def _add_train(sub) -> None:
     s = sub.add_parser("train", help="train LoLA on a mixture (torchrun-ready)",
                        description="Train LoLA on a mixture (torchrun-ready). An existing checkpoint in --out resumes.",
                        usage="%(prog)s --store STORE --spec SPEC --out RUN [options]\n"
-                             "       %(prog)s --params [--config C]")
+                             "       %(prog)s --params | --plan [--config C]")
     s.add_argument("--config", default="tiny", help="tiny, lola-10b, or a YAML path")
     _data_flags(s, "config", "the config's", required=False)
     s.add_argument("--out", type=output_dir, metavar="RUN",
@@ -354,12 +380,21 @@ def _add_train(sub) -> None:
     s.add_argument("--global-batch", dest="batch_size", type=positive_int, action=deprecated_alias("--batch-size"),
                    help=argparse.SUPPRESS)
     s.add_argument("--strategy", choices=["ddp", "fsdp"], help="multi-GPU strategy (default: the config's)")
+    s.add_argument("--vlm", help="Qwen2.5-VL checkpoint: hub id or directory (overrides the config's pretrained)")
+    s.add_argument("--history-as", choices=["video", "images"], help="the history as one video (default) or images")
+    s.add_argument("--init-from", metavar="RUN",
+                   help="start from a LoLA run's weights (RUN or RUN/checkpoint.pt), not its optimizer or data state")
     s.add_argument("--no-salr", action="store_true", help="ablation: an MLP head adapter instead of SALR")
     s.add_argument("--no-history", action="store_true", help="ablation: current frames only")
+    s.add_argument("--no-state", action="store_true", help="ablation: no robot state (LIBERO 'w/o state')")
     s.add_argument("--freeze-vlm", action="store_true", help="ablation: do not train the VLM")
     s.add_argument("--overfit", action="store_true", help="train on the first batch only (a sanity check)")
     s.add_argument("--fresh", action="store_true", help="ignore an existing checkpoint in --out")
     s.add_argument("--params", action="store_true", help="print the parameter count per component and exit")
+    s.add_argument("--plan", action="store_true", help="print the per-GPU memory plan and exit")
+    s.add_argument("--gpus", type=positive_int, default=32, help="--plan: GPUs in the run")
+    s.add_argument("--gpus-per-node", type=positive_int, default=8, help="--plan: GPUs per node (the shard group)")
+    s.add_argument("--gpu-memory", default="40GiB", help="--plan: memory per GPU")
     s.set_defaults(func=_train)
 
 

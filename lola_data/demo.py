@@ -9,6 +9,8 @@ the simulated FR3 to MCAP and convert them with `convert franka`; validate the s
 and mix everything with `mixtures/demo.yaml` exactly as training would (report, index and
 preview); train the tiny LoLA on that stream and draw its loss curve; convert a generated
 LIBERO release and mix it with `mixtures/libero.yaml` and its no-op filter (demo_libero.py).
+preview); train the tiny LoLA on that stream and draw its loss curve; fine-tune that run on the
+Franka data alone (`--init-from`, `mixtures/franka_finetune.yaml`).
 """
 
 from __future__ import annotations
@@ -44,6 +46,8 @@ from teleop.recorder import record
 from teleop.sim import SimFranka
 
 DEMO_SPEC = Path(__file__).parents[1] / "mixtures" / "demo.yaml"
+FINETUNE_SPEC = Path(__file__).parents[1] / "mixtures" / "franka_finetune.yaml"
+FINETUNE_STEPS = 6
 # two scripted teleop episodes on the simulated FR3 (the Xbox mapping: stick, triggers, A, X)
 TELEOP = [("pick up the red block", ["reach the block", "lift it"],
            [{"seconds": 1.2, "left_y": 0.7, "left_x": -0.5}, {"seconds": 0.8, "left_trigger": 1.0},
@@ -170,6 +174,9 @@ def run(out: Path, length: int = 40, seed: int = 0, samples: int = 2048, train_s
     head, tail = sum(run.losses[:5]) / 5, sum(run.losses[-5:]) / 5
     print(f"      loss {head:.3f} (first 5 steps) -> {tail:.3f} (last 5), {run.samples_per_second:.1f} samples/s; "
           f"curve: {out / 'train' / 'loss.png'}")
+    print(f"      fine-tuning that run for {FINETUNE_STEPS} steps on the Franka teleop data ({FINETUNE_SPEC.name})")
+    tuned = train(replace(cfg, steps=FINETUNE_STEPS, warmup=2, ckpt_every=FINETUNE_STEPS), store, FINETUNE_SPEC,
+                  out / "finetune", init=out / "train")
     print("[libero] a generated LIBERO release (4 suites, HDF5) converted, then mixed with libero.yaml's no-op filter")
     libero = run_libero_demo(out, store, reports)
     report = {"store": str(store), "write_seconds": round(write_s, 3), "frames": frames, "validate": summary,
@@ -178,6 +185,7 @@ def run(out: Path, length: int = 40, seed: int = 0, samples: int = 2048, train_s
               "franka": {"logs": len(franka["logs"]), "frames": sum(x["frames"] for x in franka["logs"])},
               "train": {"steps": run.steps, "loss_first5": head, "loss_last5": tail,
                         "samples_per_second": run.samples_per_second},
+              "finetune": {"steps": tuned.steps, "losses": tuned.losses},
               "mix": {"samples": mix["samples"], "samples_per_second": mix["samples_per_second"],
                       "max_running_deviation": mix["max_running_deviation"]}, "libero": libero}
     (reports / "demo.json").write_text(json.dumps(report, indent=2))

@@ -27,8 +27,8 @@ sample:
     size: 112
   resize: stretch
   action_horizon: 16
-  state_width: 32
-  action_width: 32
+  state_width: 48          # the pretrained model's widths (mixtures/pretrain.yaml): --init-from needs them
+  action_width: 48
   normalization: q01_q99
 
 datasets:

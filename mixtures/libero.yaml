@@ -30,8 +30,8 @@ sample:
     size: 112
   resize: stretch
   action_horizon: 16
-  state_width: 32         # LIBERO: 15-d state (ee pose, gripper fingers, joints), 7-d action
-  action_width: 32
+  state_width: 48          # the pretrained widths (pretrain.yaml), so --init-from fits; LIBERO uses 15 (state) and 7 (action)
+  action_width: 48
   normalization: q01_q99
 
 filters:

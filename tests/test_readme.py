@@ -55,6 +55,8 @@ def test_the_recipe_runs_on_the_bridge_sample_to_a_trained_checkpoint(tmp_path, 
     assert "ok  bridge_dataset: 25 episodes, 225 frames" in out
     assert re.search(r"bridge_dataset\s+13\.3\s+100\.000%\s+64\s+100\.000%", out)
     assert "trained to step 10: loss" in out
+    # mix prints its fill audit, and train logs the audit of its first batches: two tables
+    assert len(re.findall(r"fill audit .*\n(bridge_dataset +100% )", out)) == 2, out
     assert (tmp_path / "runs/tiny/checkpoint.pt").stat().st_size > 0 and (tmp_path / "mix.png").exists()
     # the same command resumes: nothing left to do at step 10
     train = next(line for line in _recipe() if line.startswith("lola-data train"))

@@ -9,20 +9,18 @@ import pytest
 import torch
 
 from lola_data.stream import StreamPlan
-from lola_data.train.config import VLMConfig, load_config
+from lola_data.train.config import load_config
 from lola_data.train.model import LoLA, draw_noise
 from lola_data.train.report import parameter_report
 from lola_data.train.salr import SALR
 from lola_data.train.trainer import train
-from train_helpers import ACTION_DIM, HORIZON, small_store, tiny
+from train_helpers import ACTION_DIM, HORIZON, store_and_batch, tiny
+from train_qwen_checkpoint import qwen_train_config, tiny_qwen_checkpoint
 
 
 @pytest.fixture(scope="module")
 def data(tmp_path_factory):
-    root = tmp_path_factory.mktemp("train")
-    store, spec = small_store(root)
-    plan = StreamPlan(store, spec, 8)
-    return store, spec, plan.assembler.batch(plan.schedule.rows(0))
+    return store_and_batch(tmp_path_factory.mktemp("train"))
 
 
 def test_salr_tensors_follow_the_formulas():
@@ -44,17 +42,10 @@ def test_salr_tensors_follow_the_formulas():
     assert torch.allclose(k_a, torch.einsum("bjth,aj->bath", k_star, salr.compress_k), atol=1e-6)
 
 
-def _qwen_cfg(cfg):
-    vlm = VLMConfig(kind="qwen2_5_vl", layers=2, hidden=64, heads=4, kv_heads=2, head_dim=16, intermediate=128,
-                    vocab=512, vision={"depth": 1, "hidden_size": 32, "intermediate_size": 64, "num_heads": 2,
-                                       "fullatt_block_indexes": [0]})
-    return replace(cfg, model=replace(cfg.model, vlm=vlm))
-
-
 @pytest.mark.parametrize("backbone", ["tiny", "qwen2_5_vl"])
 def test_every_layer_gives_kv_of_the_right_shapes_for_both_backbones(data, backbone):
     _, _, batch = data
-    cfg = tiny() if backbone == "tiny" else _qwen_cfg(tiny())
+    cfg = tiny() if backbone == "tiny" else qwen_train_config(tiny(), tiny_qwen_checkpoint())
     model = LoLA(cfg.model, views=3, history=25)
     kv, mask = model.vlm(batch)
     b, t = mask.shape
@@ -110,9 +101,10 @@ def test_training_loss_falls_on_the_mixture_and_ablations_run(data, tmp_path):
 
 def test_lola_10b_builds_on_the_meta_device_at_about_10b_parameters():
     report = parameter_report(load_config("lola-10b").model)
-    assert 7.5e9 < report["vlm"] < 9.0e9  # Qwen2.5-VL-7B with its vision tower: ~8.3B
+    # Qwen2.5-VL-7B with its vision tower, without the LM head (152064 x 3584 = 545 M)
+    assert report["vlm"] == 8_292_166_656 - 152_064 * 3_584
     assert report["state_transformer"] > 2e8 and report["action_expert"] > 4e8
-    assert 9e9 < report["total"] < 11e9, report
+    assert 8.5e9 < report["total"] < 11e9, report
 
 
 def test_a_damaged_checkpoint_is_a_one_line_error(data, tmp_path, capsys):
