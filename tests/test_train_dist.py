@@ -3,10 +3,10 @@ a killed run resumes to the same losses as an uninterrupted one."""
 
 from __future__ import annotations
 
+import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -14,6 +14,7 @@ import torch
 
 from train_helpers import TARGET, small_store
 from train_helpers import run_target as _run
+from lola_data.store.crash_points import CRASH_AT_ENV
 from train_qwen_checkpoint import tiny_qwen_checkpoint
 
 
@@ -55,18 +56,12 @@ def test_a_killed_run_resumes_to_the_same_losses(data, tmp_path, backbone):
     full = _run([str(store), str(spec), str(tmp_path / "full"), "8", "ddp", *extra])
     want = [float(x) for x in full.split("LOSSES")[1].split()]
     out = tmp_path / "killed"
+    # Killed right after its second checkpoint (step 4 of 8): the resume is always exercised.
+    env = dict(os.environ, **{CRASH_AT_ENV: "train.checkpoint_saved:2"})
     proc = subprocess.Popen([sys.executable, TARGET, str(store), str(spec), str(out), "8", "ddp", *extra],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.time() + 300
-    while time.time() < deadline and proc.poll() is None:
-        ckpt = out / "checkpoint.pt"
-        if ckpt.exists() and torch.load(ckpt, weights_only=False)["step"] >= 4:
-            break
-        time.sleep(0.05)
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
-    step = torch.load(out / "checkpoint.pt", weights_only=False)["step"]
-    assert 2 <= step < 8 or step == 8
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+    assert proc.wait(timeout=600) == -signal.SIGKILL, "the run was not killed mid-way"
+    assert torch.load(out / "checkpoint.pt", weights_only=False)["step"] == 4
     resumed = _run([str(store), str(spec), str(out), "8", "ddp", *extra])
     got = [float(x) for x in resumed.split("LOSSES")[1].split()]
     assert len(got) == 8 and got == pytest.approx(want, rel=1e-6, abs=1e-9)

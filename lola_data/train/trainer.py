@@ -28,6 +28,7 @@ import torch.distributed as dist
 from torch import nn
 
 from lola_data.errors import LolaDataError
+from lola_data.store.crash_points import crash_point
 from lola_data.stream import make_dataloader
 from lola_data.stream.audit import FillAudit, render_audit
 from lola_data.train.config import TrainConfig, to_dict
@@ -116,6 +117,7 @@ def save_checkpoint(path: Path, model: nn.Module, opt, step: int, loader_state: 
         tmp = path.with_suffix(".tmp")
         torch.save(state, tmp)
         os.replace(tmp, path)  # a crash leaves the previous checkpoint intact
+        crash_point("train.checkpoint_saved")
 
 
 def load_checkpoint(path: Path, model: nn.Module, opt) -> dict:
