@@ -1,14 +1,14 @@
 """Sample assembly: rows of the schedule -> one batch of LoLA samples (DESIGN.md's contract).
 
-Batches are allocated once per device batch as torch tensors (in shared memory inside a
-DataLoader worker, so handing them to the main process copies nothing) and filled in place
-through numpy views: frames go straight from the cache into the batch, and only what may be
-padding is zeroed.
+Each batch is one storage carved into its tensors (in shared memory inside a DataLoader worker,
+so handing it to the main process copies nothing), taken from a `BatchPool` when the caller has
+one (reused memory: no page faults per batch, see stream/buffers.py), and filled in place through
+numpy views: frames go straight from the cache into the batch. Every field of every row is
+written, so a reused storage never shows an earlier batch's values.
 """
 
 from __future__ import annotations
 
-import math
 from typing import Sequence
 
 import numpy as np
@@ -16,14 +16,8 @@ import torch
 
 from lola_data.mixture.schedule import Rows
 from lola_data.mixture.spec import SampleSpec
+from lola_data.stream.buffers import BatchPool, Layout, new_storage
 from lola_data.stream.source import DatasetSource
-
-def _empty(shape: tuple, dtype: torch.dtype, shared: bool) -> torch.Tensor:
-    if not shared:
-        return torch.empty(shape, dtype=dtype)
-    # Straight into shared memory: `share_memory_()` on a fresh tensor would allocate twice and copy.
-    storage = torch.UntypedStorage._new_shared(math.prod(shape) * torch.empty(0, dtype=dtype).element_size())
-    return torch.empty(0, dtype=dtype).set_(storage, 0, shape)
 
 
 def _mask_non_finite(values: np.ndarray, mask: np.ndarray) -> int:
@@ -37,8 +31,14 @@ def _mask_non_finite(values: np.ndarray, mask: np.ndarray) -> int:
 class Assembler:
     def __init__(self, sources: Sequence[DatasetSource], sample: SampleSpec):
         self.sources, self.sample = list(sources), sample
+        self._layouts: dict[int, Layout] = {}
 
-    def allocate(self, n: int, shared: bool = False) -> dict:
+    def layout(self, n: int) -> Layout:
+        if n not in self._layouts:
+            self._layouts[n] = self._layout(n)
+        return self._layouts[n]
+
+    def _layout(self, n: int) -> Layout:
         s = self.sample
         v, hn, h = len(s.views), s.history_frames, s.action_horizon
         shapes = {
@@ -57,10 +57,15 @@ class Assembler:
             "global_index": ((n,), torch.int64),
             "non_finite": ((n,), torch.int32),  # NaN/inf values of state and actions masked out (fill audit)
         }
-        return {k: _empty(shape, dtype, shared) for k, (shape, dtype) in shapes.items()}
+        return Layout.of(shapes)
 
-    def batch(self, rows: Rows, shared: bool = False) -> dict:
-        out = self.allocate(len(rows), shared)
+    def batch(self, rows: Rows, pool: BatchPool | None = None) -> dict:
+        """The batch of `rows`; in a storage from `pool` (slot under "buffer_slot") or a fresh one."""
+        layout = self.layout(len(rows))
+        if pool is None:
+            slot, out = -1, layout.carve(new_storage(layout.nbytes, shared=False))
+        else:
+            slot, out = pool.take(layout)
         views = {k: t.numpy() for k, t in out.items()}
         out["instruction"], out["dataset"] = [], []
         for b in range(len(rows)):
@@ -69,6 +74,8 @@ class Assembler:
             out["instruction"].append(text)
             out["dataset"].append(src.name)
         views["global_index"][:] = rows.global_index
+        if pool is not None:
+            out["buffer_slot"] = slot
         return out
 
     def _fill(self, o: dict, b: int, src: DatasetSource, episode: int, t: int) -> str:

@@ -7,6 +7,10 @@ n builds steps start+w, start+w+n, ..., which torch's DataLoader hands out round
 the main process sees steps in order whatever the worker count. `state_dict()` is the next
 step plus what identifies the stream (seed, spec fingerprint, global batch); the loader counts
 delivered batches itself, so read-ahead never leaks into a checkpoint.
+
+Batches come from a bounded pool of reused storages (stream/buffers.py): in-process the pool
+sees when the consumer has dropped a batch; with workers the loader reports it back through a
+shared flag table before taking each next batch.
 """
 
 from __future__ import annotations
@@ -23,6 +27,7 @@ from lola_data.mixture.bind import BoundMixture, bind
 from lola_data.mixture.schedule import Schedule
 from lola_data.mixture.spec import MixtureSpec, load_spec
 from lola_data.stream.assemble import Assembler
+from lola_data.stream.buffers import BatchPool, Returns, ReturnTable
 from lola_data.stream.source import DatasetSource
 
 
@@ -63,22 +68,36 @@ class StreamPlan:
         return d
 
 
+IN_PROCESS_BUFFERS = 3  # the batch the consumer holds, the one being built, one spare
+
+
 class LolaStream(IterableDataset):
-    """Yields this rank's device batch of steps start, start+1, ... (or `steps` of them)."""
+    """Yields this rank's device batch of steps start, start+1, ... (or `steps` of them).
+
+    Each batch carries "buffer_worker" and "buffer_slot": where its pooled storage came from
+    (slot -1: a fresh storage), which `LolaDataLoader` removes before the consumer sees it.
+    """
 
     def __init__(self, plan: StreamPlan, rank: int = 0, world_size: int = 1, start_step: int = 0,
-                 steps: int | None = None):
+                 steps: int | None = None, returns: ReturnTable | None = None):
         self.plan, self.rank, self.world_size = plan, rank, world_size
-        self.start_step, self.steps = start_step, steps
+        self.start_step, self.steps, self.returns = start_step, steps, returns
 
     def __iter__(self) -> Iterator[dict]:
         info = get_worker_info()
         worker, workers = (info.id, info.num_workers) if info else (0, 1)
+        if info is None or self.returns is None:
+            pool = BatchPool(IN_PROCESS_BUFFERS, shared=info is not None)
+        else:
+            pool = BatchPool(self.returns.slots, shared=True, returns=self.returns.flags[worker])
         step = self.start_step + worker
         end = None if self.steps is None else self.start_step + self.steps
         while end is None or step < end:
             rows = self.plan.schedule.rows(step, self.rank, self.world_size)
-            yield self.plan.assembler.batch(rows, shared=info is not None)
+            batch = self.plan.assembler.batch(rows, pool)
+            batch["buffer_worker"] = worker
+            yield batch
+            del batch  # in-process, the pool sees the batch free as soon as the consumer drops it
             step += workers
 
 
@@ -102,12 +121,21 @@ class LolaDataLoader:
     def __iter__(self) -> Iterator[dict]:
         remaining = None if self.end is None else max(0, self.end - self.step)
         self.plan.assembler  # open every cache here: a bad store fails in one line, not inside a worker
-        ds = LolaStream(self.plan, self.rank, self.world_size, self.step, remaining)
+        # A worker's batches in flight: prefetch_factor queued, one held by the consumer, one the
+        # loader has not yet seen dropped, one being built.
+        table = ReturnTable(self.num_workers, self.prefetch_factor + 3) if self.num_workers else None
+        returns = Returns(table) if table else None
+        ds = LolaStream(self.plan, self.rank, self.world_size, self.step, remaining, table)
         extra = {"prefetch_factor": self.prefetch_factor} if self.num_workers else {}
         loader = DataLoader(ds, batch_size=None, num_workers=self.num_workers, pin_memory=self.pin_memory, **extra)
         for batch in loader:
+            worker, slot = batch.pop("buffer_worker"), batch.pop("buffer_slot")
+            if returns:
+                returns.collect()
+                returns.received(worker, slot, None if self.pin_memory else batch)
             self.step += 1
             yield batch
+            del batch
 
     def state_dict(self) -> dict:
         return {"version": 1, "step": self.step, **self.plan.identity()}
