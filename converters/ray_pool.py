@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 import signal
+import time
 from typing import Any, Callable, Iterable
 
 from lola_data.errors import LolaDataError
@@ -17,17 +18,34 @@ from lola_data.errors import LolaDataError
 # Fault injection for the kill tests: when set to a path that does not exist yet, the first task
 # to stage an episode creates it and SIGKILLs its own worker process.
 KILL_ONCE_ENV = "LOLA_DATA_TEST_KILL_WORKER_ONCE"
+# For the node-loss test: the first task to stage an episode writes its Ray node id into this path
+# and stops there, so the test can remove that node while the task is mid-shard.
+HOLD_ONCE_ENV = "LOLA_DATA_TEST_HOLD_WORKER_ONCE"
+HOLD_SECONDS = 300
+
+
+def _first(marker: str) -> int | None:
+    try:
+        return os.open(marker, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+    except FileExistsError:
+        return None
 
 
 def maybe_die(*_: Any) -> None:
     marker = os.environ.get(KILL_ONCE_ENV)
-    if marker:
-        try:
-            fd = os.open(marker, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
-        except FileExistsError:
-            return
+    if marker and (fd := _first(marker)) is not None:
         os.close(fd)
         os.kill(os.getpid(), signal.SIGKILL)
+    marker = os.environ.get(HOLD_ONCE_ENV)
+    if marker and (fd := _first(marker + ".claim")) is not None:
+        import ray
+
+        os.close(fd)
+        tmp = marker + ".tmp"
+        with open(tmp, "w") as f:
+            f.write(ray.get_runtime_context().get_node_id())
+        os.replace(tmp, marker)  # the test reads a whole node id or nothing
+        time.sleep(HOLD_SECONDS)
 
 
 def run_on_ray(fn: Callable, jobs: Iterable[tuple], *, address: str | None, workers: int,
