@@ -19,18 +19,20 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
-import av
 import cv2
 import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
 from lola_data.errors import StoreError
+from lola_data.lazy_module import lazy_module
 from lola_data.store import stats as st
 from lola_data.store.atomic import fsync_dir, fsync_tree, remove_tree
 from lola_data.store.crash_points import crash_point
 from lola_data.store.features import FeatureSet
 from lola_data.store.video import VideoEncoding, encode_segment
+
+av = lazy_module("av")  # loaded when a video is first opened: mix and train never open one
 
 MANIFEST = "manifest.json"
 FRAMES = "frames.parquet"

@@ -17,10 +17,12 @@ from dataclasses import asdict, dataclass, field
 from fractions import Fraction
 from pathlib import Path
 
-import av
 import numpy as np
 
 from lola_data.errors import StoreError
+from lola_data.lazy_module import lazy_module
+
+av = lazy_module("av")  # loaded when a video is first opened: mix and train never open one
 
 logging.getLogger("libav").setLevel(logging.ERROR)
 os.environ.setdefault("SVT_LOG", "1")  # SVT-AV1 prints its whole config per encoder otherwise
