@@ -1,13 +1,20 @@
-"""`lola-data bench`: samples/s of the default LoLA sample with 0/1/2 DataLoader workers, the
-decode-only floor for the same frames, RSS growth over a long run, and LeRobot 0.6.1's
-`LeRobotDataset` + `delta_timestamps` producing the same samples from the same store.
+"""`lola-data bench`: what the stream costs a user, against LeRobot 0.6.1 doing the same work.
 
-The store is generated (3 cameras 224x224 AV1 at LeRobot's defaults, 10 fps) once under
-`--out` and reused. Every figure is from this one run on this machine.
+Both sides build the paper's sample (mixtures/pretrain.yaml: 3 current views at 224, 25
+consecutive history frames of `primary` at 112, 16 actions, state, q01/q99-normalized and
+padded to 48) for the same anchors from the same store: `samples` timed after a 2-batch
+warm-up, `repeats` times, median reported, every run listed. The decode-only floor is timed the
+same way. Every figure is taken warm (files in page cache), cold at the start (the files
+evicted before each run) and cold throughout (evicted before every batch, clock paused: a
+cache far larger than memory), on synthetic and on realistic frames (bench_stores.py), and on
+a converted Bridge sample when one is given. Also: the cache build's cost per camera size,
+time to the first batch, bytes read per sample, samples/s against the per-rank batch, and the
+end-to-end time from a converted store to N samples with the build included.
 """
 
 from __future__ import annotations
 
+import gc
 import json
 import os
 import subprocess
@@ -16,120 +23,232 @@ import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
+import yaml
 
-from lola_data import synthetic
 from lola_data.cache import build_store_cache
-from lola_data.store import DatasetSchema, DatasetWriter, episode_key
+from lola_data.stream.bench_stores import DATASET, KINDS, BenchStore, write_store
 from lola_data.stream.loader import LolaDataLoader, StreamPlan
+from lola_data.stream.pagecache import evict, files_under, read_bytes, resident_bytes
+from lola_data.stream.peer_config import anchor_rows, peer_config
 
-BENCH_SPEC = """name: bench
-seed: 0
-batch_size: 32
-sample:
-  views: [primary, secondary, wrist]
-  history: {frames: 25, spacing_s: 0.1, view: primary, size: 112}
-  action_horizon: 16
-  state_width: 32
-  action_width: 32
-datasets:
-  - {name: bench_arm, weight: 1}
-"""
+COLD = ("none", "start", "every_batch")
+SAMPLE = {"views": ["primary", "secondary", "wrist"], "image_size": 224,
+          "history": {"frames": 25, "spacing": {"frames": 1}, "view": "primary", "size": 112}, "resize": "stretch",
+          "action_horizon": 16, "state_width": 48, "action_width": 48, "normalization": "q01_q99"}
+WARMUP_BATCHES = 2
 
 
 @dataclass
 class BenchOptions:
     out: Path = Path("build/bench")
-    samples: int = 2048
+    samples: int = 1024  # timed samples per run, both sides
+    repeats: int = 3
     workers: tuple[int, ...] = (0, 1, 2)
+    batch: int = 64  # per-rank batch of the main figures
+    batch_sizes: tuple[int, ...] = (16, 32, 64, 128, 256)
     rss_samples: int = 20_000
     lerobot_python: str | None = None
-    lerobot_samples: int = 200
-    episodes: int = 40
+    peer_kinds: tuple[str, ...] = KINDS
+    episodes: int = 16
     length: int = 150
+    kinds: tuple[str, ...] = KINDS
+    large_build: bool = True  # the cache build's cost at 480x640 too
+    bridge: Path | None = None  # a store holding the converted Bridge sample
+    mix_samples: int = 2000
+    end_to_end_samples: int = 20_000
     report: Path | None = None
     figures: dict = field(default_factory=dict)
 
 
-def _rss_mib() -> dict[str, float]:
-    """Anonymous (heap: what a leak grows) and file-backed (memory-mapped cache pages: page cache,
-    shared, reclaimable, bounded by the cache's size) resident memory of this process."""
-    out = {}
-    for line in Path("/proc/self/status").read_text().splitlines():
-        key = line.split(":")[0]
-        if key in ("VmRSS", "RssAnon", "RssFile"):
-            out[key] = round(int(line.split()[1]) / 1024, 1)
+def spec_text(dataset: str, batch: int, views: dict | None = None) -> str:
+    entry = {"name": dataset, "weight": 1} | ({"views": views} if views else {})
+    return yaml.safe_dump({"name": "bench", "seed": 0, "batch_size": batch, "sample": SAMPLE, "datasets": [entry]})
+
+
+def _median(runs: list[float]) -> float:
+    return sorted(runs)[len(runs) // 2]
+
+
+@dataclass
+class Target:
+    """One store and spec under measurement, and the files each side reads."""
+
+    name: str
+    store: Path
+    dataset: str
+    views: dict | None
+    out: Path
+
+    def spec(self, batch: int) -> Path:
+        path = self.out / f"bench-{self.name}-b{batch}.yaml"
+        path.write_text(spec_text(self.dataset, batch, self.views))
+        return path
+
+    def plan(self, batch: int) -> StreamPlan:
+        return StreamPlan(self.store, self.spec(batch))
+
+    @property
+    def cache_files(self) -> list[Path]:
+        return files_under(self.store / self.dataset / "lola" / "cache")
+
+
+def _timed(plan: StreamPlan, batches: Callable[[], object], steps: int, cold: str,
+           files: list[Path]) -> tuple[float, float]:
+    """(samples/s, bytes read from storage per sample) over `steps` batches."""
+    seconds = 0.0
+    before = read_bytes()
+    for _ in range(steps):
+        if cold == "every_batch":
+            for src in plan.assembler.sources:
+                src.cache.close()  # unmapped, so the eviction can drop its pages
+            evict(files)
+        t = time.perf_counter()
+        batches()
+        seconds += time.perf_counter() - t
+    n = steps * plan.global_batch
+    return n / seconds, (read_bytes() - before) / n
+
+
+def _cold_start(plan: StreamPlan, cold: str, files: list[Path]) -> int | None:
+    if cold == "none":
+        return None
+    gc.collect()  # an earlier run's memory maps would pin their pages
+    evict(files)
+    return resident_bytes(files)[0]
+
+
+def stream_run(target: Target, batch: int, workers: int, samples: int, cold: str) -> dict:
+    plan = target.plan(batch)
+    steps = max(1, samples // batch)
+    files = target.cache_files
+    resident = _cold_start(plan, cold, files)
+    it = iter(LolaDataLoader(plan, 0, 1, workers, steps=steps + WARMUP_BATCHES))
+    for _ in range(WARMUP_BATCHES):
+        next(it)
+    sps, per_sample = _timed(plan, lambda: next(it), steps, cold if workers == 0 else "none", files)
+    out = {"sps": sps, "resident_after_evict": resident}
+    if workers == 0:
+        out["read_bytes_per_sample"] = per_sample
     return out
 
 
-def make_store(opt: BenchOptions) -> Path:
-    store = opt.out / f"store-{opt.episodes}x{opt.length}"
-    if not (store / "bench_arm" / "meta" / "info.json").exists():
-        spec = synthetic.SyntheticSpec()
-        schema = DatasetSchema(fps=spec.fps, features=spec.features(), robot_type="synthetic_arm")
-        print(f"writing the benchmark store: {opt.episodes} episodes x {opt.length} frames, 3 cameras 224x224 AV1")
-        with DatasetWriter(store, "bench_arm", schema) as w:
-            for i in range(opt.episodes):
-                if not w.done(episode_key(i)):
-                    cols, task = synthetic.episode(spec, 0, i, opt.length)
-                    w.add_episode(episode_key(i), cols, task)
-    build_store_cache(store)  # a no-op when the cache is fresh
-    (opt.out / "bench.yaml").write_text(BENCH_SPEC)
-    return store
-
-
-def _stream_rate(plan: StreamPlan, workers: int, samples: int, repeats: int = 3) -> tuple[float, list[float]]:
-    """Median samples/s over `repeats` runs (each after a 2-batch warm-up), and every run's figure."""
-    runs = sorted(_one_rate(plan, workers, samples) for _ in range(repeats))
-    return runs[len(runs) // 2], [round(r, 1) for r in runs]
-
-
-def _one_rate(plan: StreamPlan, workers: int, samples: int) -> float:
-    steps = samples // plan.global_batch
-    loader = LolaDataLoader(plan, 0, 1, workers, start_step=0, steps=steps + 2)
-    it = iter(loader)
-    for _ in range(2):  # warm-up: worker start, page cache
-        next(it)
-    t = time.perf_counter()
-    n = sum(len(b["instruction"]) for b in it)
-    return n / (time.perf_counter() - t)
-
-
-def _floor_rate(plan: StreamPlan, samples: int) -> float:
-    """Read the same frames (current views at 224, history at 112) into preallocated arrays, nothing else."""
-    src = plan.assembler.sources[0]
-    s = plan.spec.sample
-    steps = samples // plan.global_batch
-    rows = [plan.schedule.rows(step) for step in range(steps)]
+def floor_run(target: Target, batch: int, samples: int, cold: str) -> dict:
+    """The same frames (current views at 224, history at 112) read into preallocated arrays, nothing else."""
+    plan = target.plan(batch)
+    src, s = plan.assembler.sources[0], plan.spec.sample
+    steps = max(1, samples // batch)
+    files = target.cache_files
+    resident = _cold_start(plan, cold, files)
+    rows = iter([plan.schedule.rows(step) for step in range(steps + WARMUP_BATCHES)])
     cur = np.empty((1, 3, s.image_size, s.image_size), np.uint8)
     hist = np.empty((s.history_frames, 3, s.history_size, s.history_size), np.uint8)
-    t = time.perf_counter()
-    for r in rows:
+
+    def one() -> None:
+        r = next(rows)
         for e, f in zip(r.episode, r.frame):
             first = int(src.episodes[e, 0])
             for cam in src.slots:
-                src.cache.frames(cam, s.image_size, np.array([first + f]), cur)
+                if cam is not None:
+                    src.cache.frames(cam, s.image_size, np.array([first + f]), cur)
             src.cache.frames(src.history_camera, s.history_size, first + np.maximum(f - src.history_back, 0), hist)
-    return steps * plan.global_batch / (time.perf_counter() - t)
+
+    for _ in range(WARMUP_BATCHES):
+        one()
+    sps, per_sample = _timed(plan, one, steps, cold, files)
+    return {"sps": sps, "resident_after_evict": resident, "read_bytes_per_sample": per_sample}
 
 
-def _rss_growth(store: Path, spec: Path, samples: int) -> dict:
-    """In a fresh process (0 workers): RSS after a 1000-sample warm-up and then every ~2000
-    samples, each read after `malloc_trim(0)` so freed batches the allocator kept do not count.
-    Growth = the least-squares trend of anonymous RSS over the run, relative to the first mark."""
-    code = (f"import json, sys; from pathlib import Path; from lola_data.stream.bench import rss_marks; "
-            f"print(json.dumps(rss_marks(Path({str(store)!r}), Path({str(spec)!r}), {samples})))")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
-    marks = json.loads(out.strip().splitlines()[-1])
-    x = np.array([m["samples"] for m in marks], float)
-    y = np.array([m["RssAnon"] for m in marks], float)
-    slope = np.polyfit(x, y, 1)[0] if len(x) > 1 else 0.0
-    return {"samples": samples, "marks": marks, "growth": round(slope * (x[-1] - x[0]) / y[0], 4),
-            "max_over_first": round(y.max() / y[0] - 1, 4)}
+def repeated(run: Callable[[], dict], repeats: int) -> dict:
+    runs = [run() for _ in range(repeats)]
+    rates = [r["sps"] for r in runs]
+    out = {"sps": round(_median(rates), 1), "runs": [round(x, 1) for x in sorted(rates)]}
+    for key in ("read_bytes_per_sample", "resident_after_evict"):
+        values = [r[key] for r in runs if r.get(key) is not None]
+        if values:
+            out[key] = int(_median(values))
+    return out
+
+
+def peer(opt: BenchOptions, target: Target, batch: int, samples: int, cold: str, warmup: bool = True) -> dict:
+    plan = target.plan(batch)
+    steps = max(1, samples // batch)
+    first = WARMUP_BATCHES if warmup else 0
+    cfg = peer_config(plan, anchor_rows(plan, 0, WARMUP_BATCHES), anchor_rows(plan, first, steps),
+                      repeats=opt.repeats, cold=cold, batch=batch)
+    with tempfile.TemporaryDirectory() as tmp:
+        config, out = Path(tmp) / "config.json", Path(tmp) / "peer.json"
+        config.write_text(json.dumps(cfg))
+        script = Path(__file__).with_name("lerobot_peer.py")
+        proc = subprocess.run([opt.lerobot_python, str(script), str(config), str(out)], capture_output=True,
+                              text=True, timeout=3600)
+        if proc.returncode:
+            raise RuntimeError(f"LeRobot peer failed:\n{proc.stderr[-3000:]}")
+        res = json.loads(out.read_text())
+    return {"sps": round(res["sps"], 2), "runs": res["runs"], "samples": res["samples"],
+            "import_seconds": round(res["import_seconds"], 2), "open_seconds": round(res["open_seconds"], 2),
+            "first_batch_seconds": round(res["first_batch_seconds"], 2)}
+
+
+_FIRST_BATCH = """
+import json, sys, time
+t0 = time.perf_counter()
+from lola_data.stream.loader import LolaDataLoader, StreamPlan
+t1 = time.perf_counter()
+plan = StreamPlan(sys.argv[1], sys.argv[2])
+loader = LolaDataLoader(plan, 0, 1, 0, steps=1)
+t2 = time.perf_counter()
+next(iter(loader))
+t3 = time.perf_counter()
+print(json.dumps({"import_seconds": t1 - t0, "plan_seconds": t2 - t1, "first_batch_seconds": t3 - t2}))
+"""
+
+
+def first_batch(target: Target, batch: int, cold: bool) -> dict:
+    """A fresh process: interpreter, imports, plan (spec, bind, caches opened), first batch."""
+    if cold:
+        evict(target.cache_files)
+    t = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-c", _FIRST_BATCH, str(target.store), str(target.spec(batch))],
+                          capture_output=True, text=True, check=True)
+    out = {k: round(v, 3) for k, v in json.loads(proc.stdout.strip().splitlines()[-1]).items()}
+    return out | {"process_seconds": round(time.perf_counter() - t, 3)}
+
+
+def build_cost(store: Path, frames: int, cameras: int) -> dict:
+    """Rebuild the cache from the LeRobot part: wall and CPU time (all threads of this process)."""
+    cpu = time.process_time()
+    t = time.perf_counter()
+    build_store_cache(store, force=True, progress=False)
+    wall, cpu = time.perf_counter() - t, time.process_time() - cpu
+    cache = files_under(store / DATASET / "lola" / "cache") if (store / DATASET).exists() else []
+    return {"frames": frames, "camera_frames": frames * cameras, "seconds": round(wall, 2),
+            "cpu_seconds": round(cpu, 2), "frames_per_second": round(frames / wall, 1),
+            "camera_frames_per_cpu_second": round(frames * cameras / cpu, 1),
+            "cache_bytes": sum(p.stat().st_size for p in cache)}
+
+
+_MIX = "import sys\nfrom lola_data.cli import main\nsys.exit(main(sys.argv[1:]))"
+
+
+def whole_mix(target: Target, samples: int, repeats: int) -> dict:
+    """`lola-data mix --samples N` as a user runs it: a fresh process each time, wall clock."""
+    spec = target.spec(64)
+    runs = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        subprocess.run([sys.executable, "-c", _MIX, "mix", "--spec", str(spec), "--store", str(target.store),
+                        "--samples", str(samples)], capture_output=True, text=True, check=True,
+                       env=os.environ | {"TQDM_DISABLE": "1"})
+        runs.append(time.perf_counter() - t)
+    return {"samples": samples, "seconds": round(_median(runs), 2), "runs": [round(x, 2) for x in sorted(runs)]}
 
 
 def rss_marks(store: Path, spec: Path, samples: int) -> list[dict]:
+    """In this process (0 workers): RSS after a 1000-sample warm-up and then every ~2000 samples,
+    each read after `malloc_trim(0)` so freed memory the allocator kept does not count."""
     import ctypes
 
     trim = ctypes.CDLL("libc.so.6").malloc_trim
@@ -144,51 +263,44 @@ def rss_marks(store: Path, spec: Path, samples: int) -> list[dict]:
     return marks
 
 
-def _lerobot(opt: BenchOptions, store: Path, plan: StreamPlan) -> dict:
-    anchors = []
-    step = 0
-    while len(anchors) < opt.lerobot_samples:
-        r = plan.schedule.rows(step)
-        anchors += [int(plan.assembler.sources[0].episodes[e, 0] + f) for e, f in zip(r.episode, r.frame)]
-        step += 1
-    peer = Path(__file__).with_name("lerobot_peer.py")
-    with tempfile.TemporaryDirectory() as tmp:
-        out = Path(tmp) / "peer.json"
-        args = [opt.lerobot_python, str(peer), str(store / "bench_arm"), json.dumps(anchors[:opt.lerobot_samples]),
-                str(out)]
-        proc = subprocess.run(args, capture_output=True, text=True, timeout=1800)
-        if proc.returncode:
-            raise RuntimeError(f"LeRobot peer failed:\n{proc.stderr[-3000:]}")
-        return json.loads(out.read_text())
+def _rss_mib() -> dict[str, float]:
+    """Anonymous (heap: what a leak grows) and file-backed (memory-mapped cache pages) resident memory."""
+    out = {}
+    for line in Path("/proc/self/status").read_text().splitlines():
+        key = line.split(":")[0]
+        if key in ("VmRSS", "RssAnon", "RssFile"):
+            out[key] = round(int(line.split()[1]) / 1024, 1)
+    return out
+
+
+def rss_growth(target: Target, batch: int, samples: int) -> dict:
+    code = (f"import json; from pathlib import Path; from lola_data.stream.bench import rss_marks; "
+            f"print(json.dumps(rss_marks(Path({str(target.store)!r}), Path({str(target.spec(batch))!r}), {samples})))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    marks = json.loads(out.strip().splitlines()[-1])
+    x = np.array([m["samples"] for m in marks], float)
+    y = np.array([m["RssAnon"] for m in marks], float)
+    slope = np.polyfit(x, y, 1)[0] if len(x) > 1 else 0.0
+    return {"samples": samples, "marks": marks, "growth": round(slope * (x[-1] - x[0]) / y[0], 4)}
 
 
 def run_bench(opt: BenchOptions) -> dict:
+    from lola_data.stream.bench_report import run_all
+
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    store = make_store(opt)
-    plan = StreamPlan(store, opt.out / "bench.yaml")
-    fig: dict = {"machine": {"cpus": os.cpu_count(), "python": sys.version.split()[0]},
-                 "store": {"episodes": opt.episodes, "length": opt.length, "cameras": 3, "size": 224, "codec": "AV1 g2 crf30"},
-                 "sample": "25 history frames of primary at 112 (0.1 s apart), 3 current views at 224, 16 actions, state"}
-    fig["decode_floor_sps"] = round(_floor_rate(plan, opt.samples), 1)
-    print(f"decode-only floor: {fig['decode_floor_sps']} samples/s")
-    for w in opt.workers:
-        median, runs = _stream_rate(plan, w, opt.samples)
-        fig[f"workers_{w}_sps"], fig[f"workers_{w}_runs"] = round(median, 1), runs
-        print(f"stream, {w} workers: {fig[f'workers_{w}_sps']} samples/s (median of {runs})")
-    if opt.rss_samples:
-        fig["rss"] = _rss_growth(store, opt.out / "bench.yaml", opt.rss_samples)
-        print(f"RSS over {opt.rss_samples} samples (MiB): {fig['rss']['marks']}; anonymous RSS trend "
-              f"{fig['rss']['growth']:+.1%} (max over first {fig['rss']['max_over_first']:+.1%})")
-    if opt.lerobot_python:
-        fig["lerobot"] = _lerobot(opt, store, plan)
-        print(f"LeRobot 0.6.1: {fig['lerobot']['sps']:.1f} samples/s")
-        fig["speedup_vs_lerobot"] = round(fig.get("workers_0_sps", 0) / fig["lerobot"]["sps"], 1)
-    if "workers_1_sps" in fig and "workers_2_sps" in fig:
-        fig["speedup_1_to_2_workers"] = round(fig["workers_2_sps"] / fig["workers_1_sps"], 2)
-    if "workers_0_sps" in fig:
-        fig["floor_over_stream"] = round(fig["decode_floor_sps"] / fig["workers_0_sps"], 2)
-    print(json.dumps({k: v for k, v in fig.items() if k not in ("rss",)}, indent=1))
+    opt.out.mkdir(parents=True, exist_ok=True)
+    fig = run_all(opt)
     if opt.report:
         opt.report.parent.mkdir(parents=True, exist_ok=True)
         opt.report.write_text(json.dumps(fig, indent=2))
     return fig
+
+
+def targets(opt: BenchOptions) -> list[Target]:
+    out = []
+    for kind in opt.kinds:
+        store = write_store(BenchStore(kind, opt.episodes, opt.length), opt.out)
+        out.append(Target(kind, store, DATASET, None, opt.out))
+    if opt.bridge:
+        out.append(Target("bridge", Path(opt.bridge), "bridge_dataset", {"wrist": None}, opt.out))
+    return out

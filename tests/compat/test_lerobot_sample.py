@@ -12,9 +12,10 @@ from pathlib import Path
 import numpy as np
 
 from lola_data.mixture.schedule import Rows
-from lola_data.stream import StreamPlan
-from stream_helpers import decode, spec_text, write_indexed
 from lola_data.cache import build_store_cache
+from lola_data.stream import StreamPlan
+from lola_data.stream.peer_config import peer_config
+from stream_helpers import decode, spec_text, write_indexed
 
 PEER = Path(__file__).parents[2] / "lola_data" / "stream" / "lerobot_peer.py"
 
@@ -30,12 +31,13 @@ def test_lerobot_delta_timestamps_give_our_sample(tmp_path):
     anchors = [(0, 0), (0, 3), (0, 29), (1, 2), (1, 4), (2, 10), (2, 19)]
     starts = np.cumsum([0] + lengths)
     rows = [int(starts[e] + f) for e, f in anchors]
-    out, dump = tmp_path / "peer.json", tmp_path / "peer.npz"
-    proc = subprocess.run([os.environ["LEROBOT_PYTHON"], str(PEER), str(store / "bench_arm"), json.dumps(rows),
-                           str(out), str(dump)], capture_output=True, text=True, timeout=600)
+    out, dump, config = tmp_path / "peer.json", tmp_path / "peer.npz", tmp_path / "peer-config.json"
+    plan = StreamPlan(store, spec)
+    config.write_text(json.dumps(peer_config(plan, rows[:1], rows)))
+    proc = subprocess.run([os.environ["LEROBOT_PYTHON"], str(PEER), str(config), str(out), str(dump)],
+                          capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr[-3000:]
     theirs = dict(np.load(dump))
-    plan = StreamPlan(store, spec)
     e, f = np.array(anchors).T
     ours = plan.assembler.batch(Rows(np.arange(len(e)), np.zeros(len(e), np.int64), e, f))
     for i in range(len(anchors)):

@@ -1,0 +1,107 @@
+"""The order `lola-data bench` measures in, the ratios it derives, and the summary it prints
+(measurements themselves: lola_data/stream/bench.py)."""
+
+from __future__ import annotations
+
+import json
+import time
+
+from lola_data.stream import bench as b
+from lola_data.stream.bench_stores import BenchStore, write_store
+
+
+def _say(*parts: object) -> None:
+    print(time.strftime("%H:%M:%S"), *parts, flush=True)
+
+
+def end_to_end(build_s: float, first_s: float, ours_sps: float, peer: dict, n: int) -> dict:
+    """Seconds from a converted store to n samples: ours with the cache build, LeRobot from opening the dataset."""
+    ours = build_s + first_s + n / ours_sps
+    theirs = peer["import_seconds"] + peer["open_seconds"] + n / peer["sps"]
+    per = 1 / peer["sps"] - 1 / ours_sps
+    fixed = build_s + first_s - peer["import_seconds"] - peer["open_seconds"]
+    return {"samples": n, "ours_seconds": round(ours, 1), "lerobot_seconds": round(theirs, 1),
+            "ratio": round(theirs / ours, 2), "break_even_samples": max(0, round(fixed / per)) if per > 0 else None}
+
+
+def _target(opt: b.BenchOptions, t: b.Target, frames: int, cameras: int) -> dict:
+    f: dict = {"store": str(t.store)}
+    f["build"] = b.build_cost(t.store, frames, cameras)
+    _say(t.name, "cache build", f["build"])
+    f["floor"], f["stream"] = {}, {f"workers_{w}": {} for w in opt.workers}
+    for cold in b.COLD:
+        f["floor"][cold] = b.repeated(lambda: b.floor_run(t, opt.batch, opt.samples, cold), opt.repeats)
+        _say(t.name, "floor", cold, f["floor"][cold])
+        for w in opt.workers:
+            if cold == "every_batch" and w:
+                continue  # workers read ahead: a per-batch eviction cannot be placed between their reads
+            f["stream"][f"workers_{w}"][cold] = b.repeated(lambda: b.stream_run(t, opt.batch, w, opt.samples, cold),
+                                                           opt.repeats)
+            _say(t.name, f"stream {w} workers", cold, f["stream"][f"workers_{w}"][cold])
+    f["batch_sweep"] = {}
+    for size in opt.batch_sizes:
+        samples = max(opt.samples, 8 * size)
+        f["batch_sweep"][str(size)] = b.repeated(lambda: b.stream_run(t, size, 0, samples, "none"), opt.repeats)
+        _say(t.name, "batch", size, f["batch_sweep"][str(size)])
+    f["first_batch"] = {"warm": b.first_batch(t, opt.batch, cold=False), "cold": b.first_batch(t, opt.batch, cold=True)}
+    _say(t.name, "first batch", f["first_batch"])
+    if opt.lerobot_python and (t.name in opt.peer_kinds or t.name == "bridge"):
+        f["lerobot"] = {cold: b.peer(opt, t, opt.batch, opt.samples, cold) for cold in b.COLD}
+        _say(t.name, "LeRobot", f["lerobot"])
+    f["ratios"] = _ratios(opt, f)
+    return f
+
+
+def _ratios(opt: b.BenchOptions, f: dict) -> dict:
+    s0 = f["stream"]["workers_0"]
+    r: dict = {f"floor_over_stream_{c}": round(f["floor"][c]["sps"] / s0[c]["sps"], 2) for c in b.COLD}
+    if "workers_1" in f["stream"]:
+        r["one_worker_over_in_process"] = round(f["stream"]["workers_1"]["none"]["sps"] / s0["none"]["sps"], 2)
+    if "workers_2" in f["stream"] and "workers_1" in f["stream"]:
+        r["two_workers_over_one"] = round(f["stream"]["workers_2"]["none"]["sps"] /
+                                          f["stream"]["workers_1"]["none"]["sps"], 2)
+    sweep = f["batch_sweep"]
+    if "16" in sweep and "128" in sweep:
+        r["batch_128_over_16"] = round(sweep["128"]["sps"] / sweep["16"]["sps"], 2)
+    if "lerobot" in f:
+        for c in b.COLD:
+            r[f"stream_over_lerobot_{c}"] = round(s0[c]["sps"] / f["lerobot"][c]["sps"], 1)
+        r["end_to_end"] = end_to_end(f["build"]["seconds"], f["first_batch"]["cold"]["process_seconds"],
+                                     s0["start"]["sps"], f["lerobot"]["start"], opt.end_to_end_samples)
+    return r
+
+
+def run_all(opt: b.BenchOptions) -> dict:
+    fig: dict = {"machine": {"cpus": b.os.cpu_count(), "load_average_at_start": list(b.os.getloadavg())},
+                 "sample": b.SAMPLE, "batch": opt.batch, "samples_per_run": opt.samples, "repeats": opt.repeats,
+                 "warmup_batches": b.WARMUP_BATCHES}
+    for t in b.targets(opt):
+        frames = opt.episodes * opt.length if t.name != "bridge" else None
+        if frames is None:
+            from lola_data.store import DatasetReader
+
+            r = DatasetReader(t.store / t.dataset)
+            frames, cameras = r.num_frames, sum(1 for x in r.features.user if x.is_visual)
+            r.close()
+        else:
+            cameras = 3
+        fig[t.name] = _target(opt, t, frames, cameras)
+        if t.name == "bridge":
+            fig["bridge"]["mix_process"] = b.whole_mix(t, opt.mix_samples, opt.repeats)
+            if opt.lerobot_python:
+                loop = b.peer(opt, t, 64, opt.mix_samples, "none", warmup=False)
+                fig["bridge"]["lerobot_loop"] = loop | {"seconds": round(opt.mix_samples / loop["sps"], 2)}
+                fig["bridge"]["ratios"]["mix_process_over_lerobot_loop"] = round(
+                    fig["bridge"]["lerobot_loop"]["seconds"] / fig["bridge"]["mix_process"]["seconds"], 1)
+            _say("bridge mix process", fig["bridge"]["mix_process"], fig["bridge"].get("lerobot_loop"))
+    if opt.large_build:
+        large = BenchStore("realistic", 4, 50, 480, 640)
+        fig["build_480x640"] = b.build_cost(write_store(large, opt.out), large.frames, 3)
+        _say("cache build 480x640", fig["build_480x640"])
+    if opt.rss_samples and "realistic" in opt.kinds:
+        t = next(x for x in b.targets(opt) if x.name == "realistic")
+        fig["rss"] = b.rss_growth(t, opt.batch, opt.rss_samples)
+        _say("RSS", fig["rss"])
+    fig["load_average_at_end"] = list(b.os.getloadavg())
+    print(json.dumps({k: v.get("ratios") for k, v in fig.items() if isinstance(v, dict) and "ratios" in v}, indent=1))
+    return fig
