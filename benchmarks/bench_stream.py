@@ -29,8 +29,9 @@ def main() -> None:
     ap.add_argument("--samples", type=int, default=1024, help="timed samples per run, both sides")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--rss-samples", type=int, default=20_000)
-    ap.add_argument("--kinds", default="synthetic,realistic")
-    ap.add_argument("--peer-kinds", default="synthetic,realistic")
+    ap.add_argument("--kinds", default="realistic,synthetic", help="benchmark stores (bench_stores.py)")
+    ap.add_argument("--peer-kinds", default="realistic,synthetic", help="targets LeRobot runs on (bridge: its loop runs anyway)")
+    ap.add_argument("--peer-cold", default="none,start,every_batch")
     ap.add_argument("--batch-sizes", default="16,32,64,128,256")
     ap.add_argument("--no-bridge", action="store_true")
     a = ap.parse_args()
@@ -42,6 +43,7 @@ def main() -> None:
             run_oxe(BRIDGE, bridge, OxeOptions(progress=False, cache=False))
     run_bench(BenchOptions(out=out, samples=a.samples, repeats=a.repeats, rss_samples=a.rss_samples,
                            kinds=tuple(a.kinds.split(",")), peer_kinds=tuple(a.peer_kinds.split(",")),
+                           peer_cold=tuple(a.peer_cold.split(",")),
                            batch_sizes=tuple(int(x) for x in a.batch_sizes.split(",")), bridge=bridge,
                            lerobot_python=os.environ.get("LEROBOT_PYTHON"), report=out / "stream.json"))
 

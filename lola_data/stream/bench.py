@@ -17,6 +17,7 @@ from __future__ import annotations
 import gc
 import json
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -51,7 +52,8 @@ class BenchOptions:
     batch_sizes: tuple[int, ...] = (16, 32, 64, 128, 256)
     rss_samples: int = 20_000
     lerobot_python: str | None = None
-    peer_kinds: tuple[str, ...] = KINDS
+    peer_kinds: tuple[str, ...] = KINDS  # targets the LeRobot peer runs on ("bridge" too: its loop always runs)
+    peer_cold: tuple[str, ...] = COLD
     episodes: int = 16
     length: int = 150
     kinds: tuple[str, ...] = KINDS
@@ -120,16 +122,25 @@ def _cold_start(plan: StreamPlan, cold: str, files: list[Path]) -> int | None:
     return resident_bytes(files)[0]
 
 
+def _cpu_seconds() -> float:
+    """CPU time of this process and of its children that have exited (DataLoader workers, once joined)."""
+    me, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
+
+
 def stream_run(target: Target, batch: int, workers: int, samples: int, cold: str) -> dict:
     plan = target.plan(batch)
     steps = max(1, samples // batch)
     files = target.cache_files
     resident = _cold_start(plan, cold, files)
+    cpu = _cpu_seconds()
     it = iter(LolaDataLoader(plan, 0, 1, workers, steps=steps + WARMUP_BATCHES))
     for _ in range(WARMUP_BATCHES):
         next(it)
     sps, per_sample = _timed(plan, lambda: next(it), steps, cold if workers == 0 else "none", files)
-    out = {"sps": sps, "resident_after_evict": resident}
+    assert next(it, None) is None  # the loader ends, so its workers are joined and their CPU time counted
+    cpu = (_cpu_seconds() - cpu) / ((steps + WARMUP_BATCHES) * batch)
+    out = {"sps": sps, "resident_after_evict": resident, "cpu_ms_per_sample": 1000 * cpu}
     if workers == 0:
         out["read_bytes_per_sample"] = per_sample
     return out
@@ -157,18 +168,21 @@ def floor_run(target: Target, batch: int, samples: int, cold: str) -> dict:
 
     for _ in range(WARMUP_BATCHES):
         one()
+    cpu = time.process_time()
     sps, per_sample = _timed(plan, one, steps, cold, files)
-    return {"sps": sps, "resident_after_evict": resident, "read_bytes_per_sample": per_sample}
+    cpu = 1000 * (time.process_time() - cpu) / (steps * batch)  # eviction included: a few ms per batch
+    return {"sps": sps, "resident_after_evict": resident, "read_bytes_per_sample": per_sample,
+            "cpu_ms_per_sample": cpu}
 
 
 def repeated(run: Callable[[], dict], repeats: int) -> dict:
     runs = [run() for _ in range(repeats)]
     rates = [r["sps"] for r in runs]
     out = {"sps": round(_median(rates), 1), "runs": [round(x, 1) for x in sorted(rates)]}
-    for key in ("read_bytes_per_sample", "resident_after_evict"):
+    for key in ("read_bytes_per_sample", "resident_after_evict", "cpu_ms_per_sample"):
         values = [r[key] for r in runs if r.get(key) is not None]
         if values:
-            out[key] = int(_median(values))
+            out[key] = round(_median(values), 2)
     return out
 
 
@@ -188,6 +202,7 @@ def peer(opt: BenchOptions, target: Target, batch: int, samples: int, cold: str,
             raise RuntimeError(f"LeRobot peer failed:\n{proc.stderr[-3000:]}")
         res = json.loads(out.read_text())
     return {"sps": round(res["sps"], 2), "runs": res["runs"], "samples": res["samples"],
+            "cpu_ms_per_sample": round(res["cpu_ms_per_sample"], 2),
             "import_seconds": round(res["import_seconds"], 2), "open_seconds": round(res["open_seconds"], 2),
             "first_batch_seconds": round(res["first_batch_seconds"], 2)}
 
@@ -289,10 +304,13 @@ def run_bench(opt: BenchOptions) -> dict:
 
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     opt.out.mkdir(parents=True, exist_ok=True)
-    fig = run_all(opt)
-    if opt.report:
-        opt.report.parent.mkdir(parents=True, exist_ok=True)
-        opt.report.write_text(json.dumps(fig, indent=2))
+    def save(fig: dict) -> None:  # after every target: a run cut short keeps what it measured
+        if opt.report:
+            opt.report.parent.mkdir(parents=True, exist_ok=True)
+            opt.report.write_text(json.dumps(fig, indent=2))
+
+    fig = run_all(opt, save)
+    save(fig)
     return fig
 
 

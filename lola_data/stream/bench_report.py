@@ -45,9 +45,11 @@ def _target(opt: b.BenchOptions, t: b.Target, frames: int, cameras: int) -> dict
         _say(t.name, "batch", size, f["batch_sweep"][str(size)])
     f["first_batch"] = {"warm": b.first_batch(t, opt.batch, cold=False), "cold": b.first_batch(t, opt.batch, cold=True)}
     _say(t.name, "first batch", f["first_batch"])
-    if opt.lerobot_python and (t.name in opt.peer_kinds or t.name == "bridge"):
-        f["lerobot"] = {cold: b.peer(opt, t, opt.batch, opt.samples, cold) for cold in b.COLD}
-        _say(t.name, "LeRobot", f["lerobot"])
+    if opt.lerobot_python and t.name in opt.peer_kinds:
+        f["lerobot"] = {}
+        for cold in opt.peer_cold:
+            f["lerobot"][cold] = b.peer(opt, t, opt.batch, opt.samples, cold)
+            _say(t.name, "LeRobot", cold, f["lerobot"][cold])
     f["ratios"] = _ratios(opt, f)
     return f
 
@@ -63,15 +65,18 @@ def _ratios(opt: b.BenchOptions, f: dict) -> dict:
     sweep = f["batch_sweep"]
     if "16" in sweep and "128" in sweep:
         r["batch_128_over_16"] = round(sweep["128"]["sps"] / sweep["16"]["sps"], 2)
-    if "lerobot" in f:
-        for c in b.COLD:
-            r[f"stream_over_lerobot_{c}"] = round(s0[c]["sps"] / f["lerobot"][c]["sps"], 1)
+    for c in f.get("lerobot", {}):
+        r[f"stream_over_lerobot_{c}"] = round(s0[c]["sps"] / f["lerobot"][c]["sps"], 1)
+        r[f"lerobot_over_stream_cpu_per_sample_{c}"] = round(f["lerobot"][c]["cpu_ms_per_sample"] /
+                                                             s0[c]["cpu_ms_per_sample"], 1)
+    if "start" in f.get("lerobot", {}):
+        r["stream_every_batch_over_lerobot_start"] = round(s0["every_batch"]["sps"] / f["lerobot"]["start"]["sps"], 1)
         r["end_to_end"] = end_to_end(f["build"]["seconds"], f["first_batch"]["cold"]["process_seconds"],
                                      s0["start"]["sps"], f["lerobot"]["start"], opt.end_to_end_samples)
     return r
 
 
-def run_all(opt: b.BenchOptions) -> dict:
+def run_all(opt: b.BenchOptions, save) -> dict:
     fig: dict = {"machine": {"cpus": b.os.cpu_count(), "load_average_at_start": list(b.os.getloadavg())},
                  "sample": b.SAMPLE, "batch": opt.batch, "samples_per_run": opt.samples, "repeats": opt.repeats,
                  "warmup_batches": b.WARMUP_BATCHES}
@@ -86,6 +91,7 @@ def run_all(opt: b.BenchOptions) -> dict:
         else:
             cameras = 3
         fig[t.name] = _target(opt, t, frames, cameras)
+        save(fig)
         if t.name == "bridge":
             fig["bridge"]["mix_process"] = b.whole_mix(t, opt.mix_samples, opt.repeats)
             if opt.lerobot_python:
@@ -94,10 +100,12 @@ def run_all(opt: b.BenchOptions) -> dict:
                 fig["bridge"]["ratios"]["mix_process_over_lerobot_loop"] = round(
                     fig["bridge"]["lerobot_loop"]["seconds"] / fig["bridge"]["mix_process"]["seconds"], 1)
             _say("bridge mix process", fig["bridge"]["mix_process"], fig["bridge"].get("lerobot_loop"))
+            save(fig)
     if opt.large_build:
         large = BenchStore("realistic", 4, 50, 480, 640)
         fig["build_480x640"] = b.build_cost(write_store(large, opt.out), large.frames, 3)
         _say("cache build 480x640", fig["build_480x640"])
+        save(fig)
     if opt.rss_samples and "realistic" in opt.kinds:
         t = next(x for x in b.targets(opt) if x.name == "realistic")
         fig["rss"] = b.rss_growth(t, opt.batch, opt.rss_samples)

@@ -93,20 +93,20 @@ T_FIRST = None  # when the first batch of the first warm-up was complete
 
 
 def run(anchors, kept=None):
-    """Seconds to build every sample of `anchors` (eviction outside the clock)."""
+    """(wall, CPU) seconds to build every sample of `anchors` (eviction outside both clocks)."""
     global T_FIRST
-    seconds = 0.0
+    seconds = cpu = 0.0
     for start in range(0, len(anchors), cfg["batch"]):
         if cfg["cold"] == "every_batch":
             evict()
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         for i in anchors[start:start + cfg["batch"]]:
             s = sample(i)
             if kept is not None:
                 kept.append(s)
-        seconds += time.perf_counter() - t
+        seconds, cpu = seconds + time.perf_counter() - t, cpu + time.process_time() - c
         T_FIRST = T_FIRST or time.perf_counter()
-    return seconds
+    return seconds, cpu
 
 
 runs, kept = [], [] if dump else None
@@ -118,7 +118,10 @@ for r in range(cfg["repeats"]):
 if dump:
     np.savez(dump, **{k: np.stack([np.asarray(x[k]) for x in kept]) for k in kept[0] if k != "instruction"},
              instruction=np.array([x["instruction"] for x in kept]))
-rates = sorted(len(cfg["anchors"]) / s for s in runs)
-json.dump({"samples": len(cfg["anchors"]), "runs": [round(x, 2) for x in rates], "sps": rates[len(rates) // 2],
+n = len(cfg["anchors"])
+rates = sorted(n / wall for wall, _ in runs)
+cpu_ms = sorted(1000 * cpu / n for _, cpu in runs)
+json.dump({"samples": n, "runs": [round(x, 2) for x in rates], "sps": rates[len(rates) // 2],
+           "cpu_ms_per_sample": cpu_ms[len(cpu_ms) // 2],
            "import_seconds": T_IMPORTED - T_START, "open_seconds": T_OPEN - T_IMPORTED,
            "first_batch_seconds": T_FIRST - T_OPEN, "lerobot": "0.6.1"}, open(out, "w"))
