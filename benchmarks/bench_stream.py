@@ -23,6 +23,10 @@ from lola_data.stream.bench import BenchOptions, run_bench  # noqa: E402
 BRIDGE = FIXTURES / "rlds" / "bridge_dataset" / "1.0.0"
 
 
+def _names(text: str) -> tuple[str, ...]:
+    return tuple(x for x in text.split(",") if x)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="build/bench")
@@ -34,6 +38,7 @@ def main() -> None:
     ap.add_argument("--peer-cold", default="none,start,every_batch")
     ap.add_argument("--batch-sizes", default="16,32,64,128,256")
     ap.add_argument("--no-bridge", action="store_true")
+    ap.add_argument("--no-large-build", action="store_true", help="skip the 480x640 cache-build figure")
     a = ap.parse_args()
     out = Path(a.out)
     bridge = None
@@ -42,9 +47,8 @@ def main() -> None:
         if not (bridge / "bridge_dataset" / "meta" / "info.json").exists():
             run_oxe(BRIDGE, bridge, OxeOptions(progress=False, cache=False))
     run_bench(BenchOptions(out=out, samples=a.samples, repeats=a.repeats, rss_samples=a.rss_samples,
-                           kinds=tuple(a.kinds.split(",")), peer_kinds=tuple(a.peer_kinds.split(",")),
-                           peer_cold=tuple(a.peer_cold.split(",")),
-                           batch_sizes=tuple(int(x) for x in a.batch_sizes.split(",")), bridge=bridge,
+                           kinds=_names(a.kinds), peer_kinds=_names(a.peer_kinds), peer_cold=_names(a.peer_cold),
+                           batch_sizes=tuple(int(x) for x in a.batch_sizes.split(",")), bridge=bridge, large_build=not a.no_large_build,
                            lerobot_python=os.environ.get("LEROBOT_PYTHON"), report=out / "stream.json"))
 
 

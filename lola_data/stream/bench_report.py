@@ -10,7 +10,7 @@ from lola_data.stream import bench as b
 from lola_data.stream.bench_stores import BenchStore, write_store
 
 
-def _say(*parts: object) -> None:
+def _log(*parts: object) -> None:
     print(time.strftime("%H:%M:%S"), *parts, flush=True)
 
 
@@ -24,32 +24,50 @@ def end_to_end(build_s: float, first_s: float, ours_sps: float, peer: dict, n: i
             "ratio": round(theirs / ours, 2), "break_even_samples": max(0, round(fixed / per)) if per > 0 else None}
 
 
-def _target(opt: b.BenchOptions, t: b.Target, frames: int, cameras: int) -> dict:
+def _target(opt: b.BenchOptions, t: b.Target, frames: int, cameras: int, fig: dict, save) -> dict:
     f: dict = {"store": str(t.store)}
+    fig[t.name] = f
+
+    def _say(*parts: object) -> None:  # and keep what is measured so far
+        _log(*parts)
+        save(fig)
+
     f["build"] = b.build_cost(t.store, frames, cameras)
     _say(t.name, "cache build", f["build"])
     f["floor"], f["stream"] = {}, {f"workers_{w}": {} for w in opt.workers}
-    for cold in b.COLD:
-        f["floor"][cold] = b.repeated(lambda: b.floor_run(t, opt.batch, opt.samples, cold), opt.repeats)
-        _say(t.name, "floor", cold, f["floor"][cold])
-        for w in opt.workers:
-            if cold == "every_batch" and w:
-                continue  # workers read ahead: a per-batch eviction cannot be placed between their reads
-            f["stream"][f"workers_{w}"][cold] = b.repeated(lambda: b.stream_run(t, opt.batch, w, opt.samples, cold),
-                                                           opt.repeats)
-            _say(t.name, f"stream {w} workers", cold, f["stream"][f"workers_{w}"][cold])
+    peer = opt.lerobot_python and t.name in opt.peer_kinds
+    if peer:
+        f["lerobot"] = {}
+
+    def stream(w: int, cold: str) -> None:
+        f["stream"][f"workers_{w}"][cold] = b.repeated(lambda: b.stream_run(t, opt.batch, w, opt.samples, cold),
+                                                       opt.repeats)
+        _say(t.name, f"stream {w} workers", cold, f["stream"][f"workers_{w}"][cold])
+
+    # Most wanted first, so that a run cut short still has the comparisons.
+    for cold in ("none", "start"):
+        stream(0, cold)
+        if peer and cold in opt.peer_cold:
+            f["lerobot"][cold] = b.peer(opt, t, opt.batch, opt.samples, cold)
+            _say(t.name, "LeRobot", cold, f["lerobot"][cold])
     f["batch_sweep"] = {}
     for size in opt.batch_sizes:
         samples = max(opt.samples, 8 * size)
         f["batch_sweep"][str(size)] = b.repeated(lambda: b.stream_run(t, size, 0, samples, "none"), opt.repeats)
         _say(t.name, "batch", size, f["batch_sweep"][str(size)])
+    for w in opt.workers:
+        for cold in ("none", "start"):
+            if w:
+                stream(w, cold)
+    stream(0, "every_batch")  # workers read ahead: a per-batch eviction cannot be placed between their reads
+    for cold in b.COLD:
+        f["floor"][cold] = b.repeated(lambda: b.floor_run(t, opt.batch, opt.samples, cold), opt.repeats)
+        _say(t.name, "floor", cold, f["floor"][cold])
+    if peer and "every_batch" in opt.peer_cold:
+        f["lerobot"]["every_batch"] = b.peer(opt, t, opt.batch, opt.samples, "every_batch")
+        _say(t.name, "LeRobot", "every_batch", f["lerobot"]["every_batch"])
     f["first_batch"] = {"warm": b.first_batch(t, opt.batch, cold=False), "cold": b.first_batch(t, opt.batch, cold=True)}
     _say(t.name, "first batch", f["first_batch"])
-    if opt.lerobot_python and t.name in opt.peer_kinds:
-        f["lerobot"] = {}
-        for cold in opt.peer_cold:
-            f["lerobot"][cold] = b.peer(opt, t, opt.batch, opt.samples, cold)
-            _say(t.name, "LeRobot", cold, f["lerobot"][cold])
     f["ratios"] = _ratios(opt, f)
     return f
 
@@ -90,7 +108,7 @@ def run_all(opt: b.BenchOptions, save) -> dict:
             r.close()
         else:
             cameras = 3
-        fig[t.name] = _target(opt, t, frames, cameras)
+        _target(opt, t, frames, cameras, fig, save)
         save(fig)
         if t.name == "bridge":
             fig["bridge"]["mix_process"] = b.whole_mix(t, opt.mix_samples, opt.repeats)
@@ -99,17 +117,53 @@ def run_all(opt: b.BenchOptions, save) -> dict:
                 fig["bridge"]["lerobot_loop"] = loop | {"seconds": round(opt.mix_samples / loop["sps"], 2)}
                 fig["bridge"]["ratios"]["mix_process_over_lerobot_loop"] = round(
                     fig["bridge"]["lerobot_loop"]["seconds"] / fig["bridge"]["mix_process"]["seconds"], 1)
-            _say("bridge mix process", fig["bridge"]["mix_process"], fig["bridge"].get("lerobot_loop"))
+            _log("bridge mix process", fig["bridge"]["mix_process"], fig["bridge"].get("lerobot_loop"))
             save(fig)
     if opt.large_build:
         large = BenchStore("realistic", 4, 50, 480, 640)
         fig["build_480x640"] = b.build_cost(write_store(large, opt.out), large.frames, 3)
-        _say("cache build 480x640", fig["build_480x640"])
+        _log("cache build 480x640", fig["build_480x640"])
         save(fig)
     if opt.rss_samples and "realistic" in opt.kinds:
         t = next(x for x in b.targets(opt) if x.name == "realistic")
         fig["rss"] = b.rss_growth(t, opt.batch, opt.rss_samples)
-        _say("RSS", fig["rss"])
+        _log("RSS", fig["rss"])
     fig["load_average_at_end"] = list(b.os.getloadavg())
+    print(render_markdown(fig))
     print(json.dumps({k: v.get("ratios") for k, v in fig.items() if isinstance(v, dict) and "ratios" in v}, indent=1))
     return fig
+
+
+def _cell(m: dict | None, cpu: bool = True) -> str:
+    if not m:
+        return "-"
+    runs = ", ".join(f"{x:g}" for x in m["runs"])
+    extra = f"; {m['cpu_ms_per_sample']:.2f} CPU-ms/sample" if cpu and "cpu_ms_per_sample" in m else ""
+    return f"**{m['sps']:g}** ({runs}){extra}"
+
+
+def render_markdown(fig: dict) -> str:
+    """The tables of docs/benchmarks.md, from one run's figures."""
+    lines = []
+    for name in ("realistic", "synthetic", "bridge"):
+        f = fig.get(name)
+        if not f:
+            continue
+        lines += [f"### {name}", "", "| what | warm | cold at start | cold every batch |", "|---|---|---|---|"]
+        rows = [("decode-only floor", f["floor"])] + [(f"our stream, {k.split('_')[1]} workers", v)
+                                                        for k, v in f["stream"].items()]
+        if "lerobot" in f:
+            rows.append(("LeRobot 0.6.1", f["lerobot"]))
+        for label, by_cold in rows:
+            lines.append(f"| {label} | " + " | ".join(_cell(by_cold.get(c)) for c in b.COLD) + " |")
+        s0 = f["stream"]["workers_0"]
+        lines.append("| bytes read from storage per sample, our stream | " +
+                     " | ".join(f"{s0[c].get('read_bytes_per_sample', 0):,.0f}" if c in s0 else "-"
+                                for c in b.COLD) + " |")
+        lines += ["", "| per-rank batch | " + " | ".join(f["batch_sweep"]) + " |",
+                  "|---" * (len(f["batch_sweep"]) + 1) + "|",
+                  "| samples/s | " + " | ".join(_cell(v, cpu=False) for v in f["batch_sweep"].values()) + " |", ""]
+        lines.append(f"cache build: {f['build']}; first batch: {f['first_batch']}; ratios: {f['ratios']}")
+        lines.append("")
+    return "\n".join(lines)
+
