@@ -232,13 +232,13 @@ def first_batch(target: Target, batch: int, cold: bool) -> dict:
     return out | {"process_seconds": round(time.perf_counter() - t, 3)}
 
 
-def build_cost(store: Path, frames: int, cameras: int) -> dict:
+def build_cost(store: Path, frames: int, cameras: int, dataset: str = DATASET) -> dict:
     """Rebuild the cache from the LeRobot part: wall and CPU time (all threads of this process)."""
     cpu = time.process_time()
     t = time.perf_counter()
     build_store_cache(store, force=True, progress=False)
     wall, cpu = time.perf_counter() - t, time.process_time() - cpu
-    cache = files_under(store / DATASET / "lola" / "cache") if (store / DATASET).exists() else []
+    cache = files_under(store / dataset / "lola" / "cache")
     return {"frames": frames, "camera_frames": frames * cameras, "seconds": round(wall, 2),
             "cpu_seconds": round(cpu, 2), "frames_per_second": round(frames / wall, 1),
             "camera_frames_per_cpu_second": round(frames * cameras / cpu, 1),

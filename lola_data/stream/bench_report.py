@@ -32,7 +32,7 @@ def _target(opt: b.BenchOptions, t: b.Target, frames: int, cameras: int, fig: di
         _log(*parts)
         save(fig)
 
-    f["build"] = b.build_cost(t.store, frames, cameras)
+    f["build"] = b.build_cost(t.store, frames, cameras, t.dataset)
     _say(t.name, "cache build", f["build"])
     f["floor"], f["stream"] = {}, {f"workers_{w}": {} for w in opt.workers}
     peer = opt.lerobot_python and t.name in opt.peer_kinds
