@@ -3,7 +3,6 @@ in-process or with workers, and a dropped batch's storage is used again."""
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
 import torch
 
