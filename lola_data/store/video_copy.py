@@ -17,10 +17,12 @@ from dataclasses import dataclass
 from fractions import Fraction
 from pathlib import Path
 
-import av
 import numpy as np
 
 from lola_data.errors import StoreError
+from lola_data.lazy_module import lazy_module
+
+av = lazy_module("av")  # loaded when a video is first opened: mix and train never open one
 
 TOLERANCE_S = 1e-4  # LeRobot's tolerance_s default, for loading and training alike
 COPYABLE_CODECS = ("av1", "h264", "hevc", "mpeg4", "vp9")
