@@ -212,3 +212,16 @@ def write_robot_state_bag(path: Path, *, sqlite: bool = False, pose_offset=(0.0,
             state = ts.types[name](header=m.header(t), o_t_ee=m.pose_stamped(t, tcp[:3, 3] + np.asarray(pose_offset),
                                                                               kin.matrix_quat(tcp[:3, :3])))
             w.write(rs, t, ts.serialize_cdr(state, name))
+
+
+def write_chatter_bag(path: Path) -> None:
+    """A rosbag2 folder (MCAP storage) with one /chatter String topic and no Franka topic at all."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    from teleop.mcap_out import typestore
+
+    ts = typestore()
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        c = w.add_connection("/chatter", "std_msgs/msg/String", typestore=ts)
+        for i in range(5):
+            w.write(c, i * 10**8, ts.serialize_cdr(ts.types["std_msgs/msg/String"](data=f"hi {i}"), "std_msgs/msg/String"))

@@ -190,15 +190,9 @@ def tfrecord_bad_crc(store, work):
 
 def franka_missing_topic(store, work):
     """A log without the arm's joint states (a recording started with the wrong launch file)."""
-    from rosbags.rosbag2 import StoragePlugin, Writer
+    from franka_helpers import write_chatter_bag
 
-    from teleop.mcap_out import typestore
-
-    ts = typestore()
-    with Writer(work / "chatter", version=9, storage_plugin=StoragePlugin.MCAP) as w:
-        c = w.add_connection("/chatter", "std_msgs/msg/String", typestore=ts)
-        for i in range(5):
-            w.write(c, i * 10**8, ts.serialize_cdr(ts.types["std_msgs/msg/String"](data=f"hi {i}"), "std_msgs/msg/String"))
+    write_chatter_bag(work / "chatter")
     return ["convert", "franka", str(work / "chatter"), "--out", str(work / "franka-store"), "--no-cache"]
 
 

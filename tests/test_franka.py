@@ -125,15 +125,9 @@ def test_franka_ros2_bag_with_jitter_drops_a_15hz_gripper_and_a_clock_jump(tmp_p
 
 
 def test_a_ros2_bag_without_franka_topics_says_what_it_found_and_needs(tmp_path, capsys):
-    from rosbags.rosbag2 import StoragePlugin, Writer
+    from franka_helpers import write_chatter_bag
 
-    from teleop.mcap_out import typestore
-
-    ts = typestore()
-    with Writer(tmp_path / "chatter", version=9, storage_plugin=StoragePlugin.MCAP) as w:
-        c = w.add_connection("/chatter", "std_msgs/msg/String", typestore=ts)
-        for i in range(5):
-            w.write(c, i * 10**8, ts.serialize_cdr(ts.types["std_msgs/msg/String"](data=f"hi {i}"), "std_msgs/msg/String"))
+    write_chatter_bag(tmp_path / "chatter")
     assert main(["convert", "franka", str(tmp_path / "chatter"), "--out", str(tmp_path / "s")]) == 1
     err = capsys.readouterr().err.strip().splitlines()[-1]  # (after the progress bar)
     assert err.startswith("lola-data: error: ") and "missing topics for arm: one of /franka/joint_states" in err
