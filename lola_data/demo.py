@@ -7,10 +7,10 @@ with `convert oxe`; generate a small AgiBot World raw release (two tasks, one ep
 short action array, one corrupt) and convert it with `convert agibot`; record two scripted Xbox-teleop episodes on
 the simulated FR3 to MCAP and convert them with `convert franka`; validate the store, print its inspect table, build the sampling caches,
 and mix everything with `mixtures/demo.yaml` exactly as training would (report, index and
-preview); train the tiny LoLA on that stream and draw its loss curve; convert a generated
-LIBERO release and mix it with `mixtures/libero.yaml` and its no-op filter (demo_libero.py).
 preview); train the tiny LoLA on that stream and draw its loss curve; fine-tune that run on the
-Franka data alone (`--init-from`, `mixtures/franka_finetune.yaml`).
+Franka data alone (`--init-from`, `mixtures/franka_finetune.yaml`); convert a generated LIBERO
+release, mix it with `mixtures/libero.yaml` and its no-op filter (demo_libero.py), and fine-tune
+the pretrained run on it too.
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ from converters.oxe.convert import OxeOptions, run_oxe
 from converters.oxe.demo_sources import write_demo_sources
 from lola_data import synthetic
 from lola_data.cache import build_store_cache
-from lola_data.demo_libero import run_libero_demo
+from lola_data.demo_libero import LIBERO_SPEC, run_libero_demo
 from lola_data.errors import LolaDataError
 from lola_data.store.atomic import remove_tree
 from lola_data.store.reader import DatasetReader
@@ -179,6 +179,11 @@ def run(out: Path, length: int = 40, seed: int = 0, samples: int = 2048, train_s
                   out / "finetune", init=out / "train")
     print("[libero] a generated LIBERO release (4 suites, HDF5) converted, then mixed with libero.yaml's no-op filter")
     libero = run_libero_demo(out, store, reports)
+    print(f"      fine-tuning the pretrained run for {FINETUNE_STEPS} steps on LIBERO ({LIBERO_SPEC.name}, no-op "
+          "anchors filtered)")
+    libero_run = train(replace(cfg, steps=FINETUNE_STEPS, warmup=2, ckpt_every=FINETUNE_STEPS), store, LIBERO_SPEC,
+                       out / "finetune-libero", init=out / "train")
+    libero["finetune"] = {"steps": libero_run.steps, "losses": libero_run.losses}
     report = {"store": str(store), "write_seconds": round(write_s, 3), "frames": frames, "validate": summary,
               "oxe": {k: oxe[k] for k in ("datasets", "episodes", "frames", "episodes_per_second")},
               "agibot": {"episodes": agibot["episodes"], "skipped": agibot["skipped"]},

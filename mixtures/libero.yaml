@@ -11,7 +11,8 @@
 # Views: agentview -> primary, eye-in-hand -> wrist (both routes). 20 Hz.
 #
 # Sample: the paper's pretraining sample (25 consecutive history frames, 16-step action chunks,
-# 224 current views, 112 history frames, q01/q99 normalization) with LIBERO's two cameras.
+# 224 current views, 112 history frames, q01/q99 normalization) with its three view slots, so a
+# pretrained LoLA loads as it is (`train --init-from`); LIBERO has no secondary camera (null).
 # The no-op filter (OpenVLA's rule, threshold 1e-4) removes nothing from data converted with
 # --openvla or from the no-op RLDS release, and every no-op anchor from a plain conversion; the
 # mix report shows which.
@@ -21,7 +22,7 @@ weighting: fraction
 batch_size: 256           # the paper gives no fine-tuning batch; 256 fits one 8-GPU node
 
 sample:
-  views: [primary, wrist]
+  views: [primary, secondary, wrist]   # the pretrained slots; secondary is null for every LIBERO suite
   image_size: 224
   history:
     frames: 25
@@ -38,7 +39,7 @@ filters:
   - {type: noop, threshold: 1.0e-4}
 
 datasets:
-  - {name: libero_spatial, aliases: [libero_spatial_no_noops], weight: 1, note: "same layout, different spatial relations"}
-  - {name: libero_object, aliases: [libero_object_no_noops], weight: 1, note: "same layout, different objects"}
-  - {name: libero_goal, aliases: [libero_goal_no_noops], weight: 1, note: "same objects, different goals"}
-  - {name: libero_10, aliases: [libero_10_no_noops], weight: 1, note: "LIBERO-Long, ten long-horizon tasks"}
+  - {name: libero_spatial, aliases: [libero_spatial_no_noops], weight: 1, views: {secondary: null}, note: "same layout, different spatial relations"}
+  - {name: libero_object, aliases: [libero_object_no_noops], weight: 1, views: {secondary: null}, note: "same layout, different objects"}
+  - {name: libero_goal, aliases: [libero_goal_no_noops], weight: 1, views: {secondary: null}, note: "same objects, different goals"}
+  - {name: libero_10, aliases: [libero_10_no_noops], weight: 1, views: {secondary: null}, note: "LIBERO-Long, ten long-horizon tasks"}

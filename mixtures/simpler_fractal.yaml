@@ -13,7 +13,7 @@ weighting: fraction
 batch_size: 256           # the paper gives no fine-tuning batch
 
 sample:
-  views: [primary]
+  views: [primary, secondary, wrist]   # the pretrained slots, so --init-from loads; SIMPLER renders one camera
   image_size: 224
   history:
     frames: 25
@@ -30,4 +30,5 @@ datasets:
   - name: fractal20220817_data
     aliases: [fractal, rt1]
     weight: 1
+    views: {secondary: null, wrist: null}   # SIMPLER's evaluation sees the primary camera only
     note: Fractal (RT-1), Google robot, 3 Hz
