@@ -53,7 +53,11 @@ def test_spec_binds_and_fills_every_slot(store, spec):
     header = (MIXTURES / spec).read_text().splitlines()[0]
     assert header.startswith("# LoLA fine-tuning")
     batch = plan.assembler.batch(plan.schedule.rows(0, 0, 16))  # a 16th of the global batch
-    assert batch["image_mask"].all()  # every view slot of the spec is a camera of its dataset
+    # every view slot is a camera of its dataset, except the ones the spec declares empty (null)
+    by_name = {m.entry.name: m.entry for m in plan.mixture.present}
+    for i, name in enumerate(batch["dataset"]):
+        want = [by_name[name].views.get(slot, slot) is not None for slot in plan.spec.sample.views]
+        assert batch["image_mask"][i].tolist() == want, (name, batch["image_mask"][i])
     assert set(batch["dataset"]) <= set(SPECS[spec])
     for m, f in zip(plan.mixture.present, plan.filtering):
         assert (f is None) == (not plan.spec.filters_for(m.entry))
