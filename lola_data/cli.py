@@ -8,9 +8,12 @@ import traceback
 from pathlib import Path
 
 from lola_data import __version__
-from lola_data.cli_args import (DefaultsHelpFormatter, OneLineParser, check_names, comma_ints, comma_list,
+from lola_data.cli_args import (DefaultsHelpFormatter, OneLineParser, check_names, comma_list,
                                 deprecated_alias, did_you_mean, existing_dir, existing_file, int_in, nonneg_int,
-                                output_dir, output_file, positive_float, positive_int, store_datasets)
+                                output_dir, output_file, positive_float, positive_int, required_options,
+                                store_datasets)
+from lola_data.cli_convert import add_convert
+from lola_data.cli_edit import add_edit, add_export
 from lola_data.errors import LolaDataError
 
 UNEXPECTED_EXIT = 70  # EX_SOFTWARE: an exception no check anticipated is a defect of lola-data
@@ -35,202 +38,6 @@ def _demo(args: argparse.Namespace) -> None:
     from lola_data.demo import run
 
     run(args.out)
-
-
-def _convert_oxe(args: argparse.Namespace) -> None:
-    from converters.oxe.convert import OxeOptions, run_oxe
-
-    opt = OxeOptions(datasets=args.datasets, split=args.split,
-                     max_episodes=args.max_episodes, skip_bad=args.skip_bad, registry=args.registry,
-                     ray=args.ray is not None, ray_address=args.ray or None, workers=args.ray_cpus,
-                     cache=not args.no_cache)
-    run_oxe(args.src, args.out, opt)
-
-
-def _converter(conv, name: str, help: str, src_help: str, jobs: str | None, src_type=existing_dir):
-    """A `convert <name>` parser with the arguments every converter shares."""
-    c = conv.add_parser(name, help=help, description=help)
-    c.add_argument("src", metavar="SRC", type=src_type, help=src_help)
-    _required(c).add_argument("--out", required=True, type=output_dir, metavar="STORE",
-                              help="the store to write into (created if absent; datasets already there are resumed)")
-    if jobs:
-        c.add_argument("--ray", nargs="?", const="", metavar="ADDRESS",
-                       help=f"run {jobs} jobs on Ray (a local cluster when no address is given)")
-        c.add_argument("--ray-cpus", type=positive_int, default=2, metavar="N",
-                       help="CPUs of the local Ray cluster started by --ray")
-        c.add_argument("--workers", dest="ray_cpus", type=positive_int, action=deprecated_alias("--ray-cpus"),
-                       help=argparse.SUPPRESS)
-    c.add_argument("--no-cache", action="store_true", help="do not build the sampling cache afterwards")
-    return c
-
-
-def _required(parser: argparse.ArgumentParser):
-    """The group that lists a verb's required options apart from the optional ones in --help."""
-    return parser.add_argument_group("required options")
-
-
-def _add_convert_oxe(conv) -> None:
-    c = _converter(conv, "oxe", "Open X-Embodiment RLDS (TFDS folders) -> store, no TensorFlow",
-                   "a TFDS data_dir (<name>/<version>/...), one dataset's <name> folder or its <version> folder",
-                   "shard")
-    c.add_argument("--datasets", type=comma_list, metavar="A,B",
-                   help="comma-separated names or aliases (default: every registry dataset in SRC)")
-    c.add_argument("--split", default="train", help="TFDS split to convert")
-    c.add_argument("--max-episodes", type=positive_int, metavar="N",
-                   help="at most this many episodes per dataset, the first ones (default: all)")
-    c.add_argument("--skip-bad", action="store_true", help="skip corrupt shards/episodes, list them in the report")
-    c.add_argument("--registry", type=existing_file, metavar="YAML",
-                   help="YAML overriding or adding registry entries (see converters/oxe/registry.yaml)")
-    c.set_defaults(func=_convert_oxe)
-
-
-def _convert_agibot(args: argparse.Namespace) -> None:
-    from converters.agibot.convert import AgibotOptions, run_agibot
-    from converters.agibot.layout import CAMERAS, DEFAULT_CAMERAS
-
-    cameras = tuple(args.cameras) if args.cameras else DEFAULT_CAMERAS
-    check_names("AgiBot camera", cameras, CAMERAS, "--cameras")
-    run_agibot(args.src, args.out, AgibotOptions(tasks=args.tasks, cameras=cameras, ray=args.ray is not None,
-                                                 ray_address=args.ray or None, workers=args.ray_cpus,
-                                                 cache=not args.no_cache, skip_bad=args.skip_bad))
-
-
-def _add_convert_agibot(conv) -> None:
-    c = _converter(conv, "agibot", "AgiBot World raw release (task JSON + h5 + mp4) -> store",
-                   "the release root (task_info/, observations/, proprio_stats/, parameters/)", "episode")
-    c.add_argument("--tasks", type=comma_ints, metavar="ID,ID", help="comma-separated task ids (default: all)")
-    c.add_argument("--cameras", type=comma_list, metavar="CAM,CAM",
-                   help="comma-separated cameras (default: head,hand_left,hand_right; fisheye opt-in)")
-    c.add_argument("--skip-bad", action="store_true",
-                   help="accept skipped episodes (listed in the report); a run that skips every one still fails")
-    c.set_defaults(func=_convert_agibot)
-
-
-def _convert_franka(args: argparse.Namespace) -> None:
-    from converters.franka.convert import FrankaOptions, run_franka
-
-    run_franka(args.src, args.out, FrankaOptions(topics=args.topics, fps=args.fps, instruction=args.instruction,
-                                                 cameras=args.cameras or "map", skip_bad=args.skip_bad,
-                                                 cache=not args.no_cache))
-
-
-def _add_convert_franka(conv) -> None:
-    c = _converter(conv, "franka", "Franka teleop logs (.mcap files, folders of them, rosbag2 folders) -> store",
-                   "an .mcap/.db3 file, a rosbag2 folder, or a folder of them", None, Path)
-    c.add_argument("--topics", type=existing_file, metavar="YAML",
-                   help="topic map YAML (roles -> topics, joint names, tolerances; see docs/teleop.md)")
-    c.add_argument("--cameras", choices=["auto", "none"],
-                   help="auto: a view per image topic, named from the topic; none: a dataset without cameras "
-                        "(default: the topic map's views)")
-    c.add_argument("--skip-bad", action="store_true", help="skip logs that cannot convert, list them in the report")
-    c.add_argument("--fps", type=positive_int, default=20, help="frame rate the logs are resampled to")
-    c.add_argument("--instruction", help="instruction for logs without our episode metadata")
-    c.set_defaults(func=_convert_franka)
-
-
-def _convert_lerobot(args: argparse.Namespace) -> None:
-    from converters.lerobot.convert import LeRobotOptions, run_lerobot
-
-    run_lerobot(args.src, args.out, LeRobotOptions(name=args.name, views=args.views, reencode=args.reencode,
-                                                   episodes=args.episodes,
-                                                   ray=args.ray is not None, ray_address=args.ray or None,
-                                                   workers=args.ray_cpus, cache=not args.no_cache))
-
-
-def _add_convert_lerobot(conv) -> None:
-    c = _converter(conv, "lerobot", "LeRobot datasets (v2.0, v2.1, v3.0) -> store, videos packet-copied where possible",
-                   "a LeRobot dataset folder (meta/info.json) or a folder of them", "episode")
-    c.add_argument("--name", help="store dataset name (one dataset only; default: the folder's name)")
-    c.add_argument("--views", type=existing_file, metavar="YAML",
-                   help="YAML: camera key -> view name, or null to drop (see docs/lerobot.md)")
-    c.add_argument("--reencode", action="store_true", help="re-encode every video instead of copying packets")
-    c.add_argument("--episodes", type=comma_ints, metavar="I,J", help="comma-separated source episode indices (default: all)")
-    c.set_defaults(func=_convert_lerobot)
-
-
-def _export(args: argparse.Namespace) -> None:
-    from lola_data.export import export_lerobot_v21
-
-    r = export_lerobot_v21(args.dataset, args.out)
-    print(f"exported {r['episodes']} episodes, {r['frames']} frames, {r['videos']} videos as LeRobot v2.1 "
-          f"(+ meta/modality.json) -> {r['out']}")
-
-
-def _add_export(sub) -> None:
-    s = sub.add_parser("export", help="write a store dataset in another format (LeRobot v2.1 for openpi and GR00T)")
-    s.add_argument("dataset", metavar="STORE/DATASET", type=existing_dir, help="the store dataset to export")
-    required = _required(s)
-    required.add_argument("--format", required=True, choices=["lerobot-v2.1"], help="the format to write")
-    required.add_argument("--out", required=True, type=output_dir, metavar="DIR", help="a new folder")
-    s.set_defaults(func=_export)
-
-
-def _edit(args: argparse.Namespace) -> None:
-    from lola_data import edit
-
-    root = Path(args.dataset)
-    if args.op == "delete-episodes":
-        r = edit.delete_episodes(root, args.episodes)
-    elif args.op == "recompute-stats":
-        r = edit.recompute_stats(root)
-    elif args.op == "rename-view":
-        r = edit.rename_view(root, args.old, args.new)
-    elif args.op == "split":
-        names = tuple(args.names.split(",")) if args.names else None
-        if names is not None and len(names) != 2:
-            raise LolaDataError(f"split --names takes two names, got {args.names!r}")
-        r = edit.split(root, fraction=args.fraction, names=names,
-                       episodes=args.episodes)
-    else:
-        r = edit.merge([root] + [Path(p) for p in args.others], args.into)
-    print(" ".join(f"{k}={v}" for k, v in r.items()))
-    if args.op not in ("split", "merge"):
-        print("the edited dataset has no sampling cache now: `lola-data cache build STORE` rebuilds it")
-
-
-def _add_edit(sub) -> None:
-    s = sub.add_parser("edit", help="change a store dataset atomically (delete, split, merge, stats, views)")
-    s.add_argument("dataset", metavar="STORE/DATASET", type=existing_dir, help="the store dataset to change")
-    ops = s.add_subparsers(dest="op", required=True)
-    o = ops.add_parser("delete-episodes", help="remove episodes (indices renumbered)")
-    o.add_argument("episodes", type=comma_ints, help="comma-separated episode indices")
-    ops.add_parser("recompute-stats", help="re-derive every per-episode and global stat from the frames")
-    o = ops.add_parser("rename-view", help="rename a camera (observation.images.OLD -> NEW)")
-    o.add_argument("old", help="the camera's current name")
-    o.add_argument("new", help="its new name")
-    o = ops.add_parser("split", help="two new datasets: the first fraction (or listed) episodes, and the rest")
-    o.add_argument("--fraction", type=positive_float, help="the share of episodes in the first part (0 < F < 1)")
-    o.add_argument("--episodes", type=comma_ints, help="comma-separated indices for the first part")
-    o.add_argument("--names", help="the two new datasets' names (default <dataset>_a,<dataset>_b)")
-    o = ops.add_parser("merge", help="a new dataset with every episode of this and the others (same schema)")
-    o.add_argument("others", nargs="+", type=existing_dir, help="STORE/<dataset> ...")
-    o.add_argument("--into", required=True, help="the new dataset's name")
-    s.set_defaults(func=_edit)
-def _convert_libero(args: argparse.Namespace) -> None:
-    from converters.libero.cleaning import OPENVLA_NOOP_THRESHOLD, Cleaning
-    from converters.libero.convert import LiberoOptions, run_libero
-
-    if args.openvla and (args.drop_noops is not None or args.rotate_180 or args.resize is not None):
-        raise LolaDataError("--openvla sets --drop-noops 1e-4 --rotate-180 --resize 256; give it alone")
-    if args.openvla:
-        cleaning = Cleaning(OPENVLA_NOOP_THRESHOLD, True, 256)
-    else:
-        cleaning = Cleaning(args.drop_noops, args.rotate_180, args.resize)
-    run_libero(args.src, args.out, LiberoOptions(suites=args.suites, cleaning=cleaning, ray=args.ray is not None,
-                                                 ray_address=args.ray or None, workers=args.ray_cpus,
-                                                 cache=not args.no_cache))
-
-
-def _add_convert_libero(conv) -> None:
-    c = _converter(conv, "libero", "LIBERO HDF5 release (one file per task) -> one dataset per suite",
-                   "the LIBERO datasets folder (libero_spatial/, libero_object/, ...) or one suite's folder", "file")
-    c.add_argument("--suites", type=comma_list, metavar="S,S", help="comma-separated suites (default: every suite folder in SRC)")
-    c.add_argument("--drop-noops", nargs="?", type=positive_float, const=1e-4, metavar="THRESHOLD",
-                   help="drop no-op steps: movement norm < THRESHOLD (default 1e-4) and gripper unchanged")
-    c.add_argument("--rotate-180", action="store_true", help="rotate images 180 degrees (the release is upside down)")
-    c.add_argument("--resize", type=positive_int, metavar="N", help="resize images to N x N")
-    c.add_argument("--openvla", action="store_true", help="OpenVLA's cleaning: --drop-noops --rotate-180 --resize 256")
-    c.set_defaults(func=_convert_libero)
 
 
 def _teleop_record(args: argparse.Namespace) -> None:
@@ -266,7 +73,7 @@ def _add_teleop(sub) -> None:
     s = _group(sub, "teleop", "Xbox teleoperation and the 20 Hz MCAP recorder").add_parser(
         "record", help="record one episode to MCAP", description="record one teleoperated episode to MCAP")
     s.add_argument("--backend", default="sim", help="robot backend (only the simulated FR3, sim, ships)")
-    req = _required(s)
+    req = required_options(s)
     req.add_argument("--input", required=True, help="scripted:PATH, replay:FILE.mcap or gamepad[:INDEX]")
     req.add_argument("--out", required=True, type=output_file, metavar="EP.mcap", help="the episode file to write")
     req.add_argument("--instruction", required=True, help="the episode's language instruction")
@@ -331,7 +138,7 @@ def _given(value, default):
 
 def _data_flags(s: argparse.ArgumentParser, defaults_from: str, workers_default: str, required: bool) -> None:
     """The data flags `mix` and `train` share, with one meaning each."""
-    group = _required(s) if required else s
+    group = required_options(s) if required else s
     group.add_argument("--store", type=existing_dir, required=required, help="the store (a folder of datasets)"
                        + ("" if required else "; required unless --params"))
     group.add_argument("--spec", type=existing_file, required=required, help="mixture spec YAML (see mixtures/)"
@@ -517,17 +324,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--debug", action="store_true", help="show the full traceback of an error")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    conv = sub.add_parser("convert", help="convert a source format into the store").add_subparsers(
-        dest="source", required=True, metavar="SOURCE")
-    _add_convert_oxe(conv)
-    _add_convert_agibot(conv)
-    _add_convert_franka(conv)
-    _add_convert_lerobot(conv)
-    _add_convert_libero(conv)
+    add_convert(sub)
 
     _add_mix(sub)
-    _add_export(sub)
-    _add_edit(sub)
+    add_export(sub)
+    add_edit(sub)
     _add_cache(sub)
     _add_bench(sub)
 

@@ -171,3 +171,8 @@ def deprecated_alias(new: str) -> type[argparse.Action]:
             setattr(namespace, self.dest, values)
 
     return Alias
+
+
+def required_options(parser: argparse.ArgumentParser):
+    """The group that lists a verb's required options apart from the optional ones in --help."""
+    return parser.add_argument_group("required options")
