@@ -3,6 +3,7 @@ tiny config (or, with `qwen`, the tiny Qwen2.5-VL checkpoint as backbone and act
 checkpointing on) and leave the checkpoint in OUT.
 Usage: train_target.py STORE SPEC OUT STEPS STRATEGY [qwen]"""
 
+import os
 import sys
 from dataclasses import replace
 
@@ -17,4 +18,5 @@ cfg = replace(tiny(steps=int(steps)), strategy=strategy, ckpt_every=2)
 if sys.argv[6:] == ["qwen"]:
     cfg = replace(qwen_train_config(cfg, tiny_qwen_checkpoint()), activation_checkpointing=True)
 result = train(cfg, store, spec, out, log=lambda *a: print(*a, flush=True))
-print("LOSSES", " ".join(f"{x:.10f}" for x in result.losses), flush=True)
+if int(os.environ.get("RANK", 0)) == 0:  # rank 0 logs the losses; the others' lines would race it to stdout
+    print("LOSSES", " ".join(f"{x:.10f}" for x in result.losses), flush=True)
