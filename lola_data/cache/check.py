@@ -38,16 +38,31 @@ def _jpeg_damage(cache: Path, camera: str, size: int, frames: int, deep: bool) -
     return None
 
 
+def staleness(dataset_root: Path, manifest: dict) -> str | None:
+    """Why the cache no longer describes its dataset (another format version, a changed source
+    file), None while it does."""
+    if manifest.get("version") != layout.VERSION:
+        return f"cache version {manifest.get('version')} is not {layout.VERSION}"
+    change = freshness.first_change(manifest["sources"], freshness.identity(dataset_root))
+    return f"stale sampling cache: {change} since it was built" if change else None
+
+
+def size_mismatches(cache: Path, manifest: dict) -> list[tuple[str, str]]:
+    """(file name, what is there: "N bytes" or "missing") of every cache file whose size is not
+    the one its build wrote: one stat per file."""
+    out = []
+    for name, size in manifest.get("bytes", {}).items():
+        path = cache / name
+        if not path.exists() or path.stat().st_size != size:
+            out.append((name, f"{path.stat().st_size} bytes" if path.exists() else "missing"))
+    return out
+
+
 def damage(dataset_root: Path, manifest: dict, *, deep: bool = False) -> list[str]:
     """What is wrong with the cache files of one dataset (empty when nothing is)."""
     cache = layout.cache_dir(dataset_root)
-    problems = []
-    for name, size in manifest.get("bytes", {}).items():
-        path = cache / name
-        if not path.exists():
-            problems.append(f"{name} is missing")
-        elif path.stat().st_size != size:
-            problems.append(f"{name}: {path.stat().st_size} bytes, the build wrote {size}")
+    problems = [f"{name}: {found}, the build wrote {manifest['bytes'][name]} bytes"
+                for name, found in size_mismatches(cache, manifest)]
     if problems:
         return problems
     frames = int(manifest["frames"])
@@ -71,11 +86,9 @@ def cache_state(dataset_root: Path, *, deep: bool = False) -> tuple[str, str | N
         return "absent", None
     manifest = json.loads(path.read_text())
     rebuild = f"run `{layout.rebuild_command(dataset_root, manifest.get('options'))}`"
-    if manifest.get("version") != layout.VERSION:
-        return "stale", f"cache version {manifest.get('version')} is not {layout.VERSION}; {rebuild}"
-    change = freshness.first_change(manifest["sources"], freshness.identity(dataset_root))
-    if change:
-        return "stale", f"stale sampling cache: {change} since it was built; {rebuild}"
+    stale = staleness(dataset_root, manifest)
+    if stale:
+        return "stale", f"{stale}; {rebuild}"
     problems = damage(dataset_root, manifest, deep=deep)
     if problems:
         return "damaged", f"damaged sampling cache: {'; '.join(problems[:3])}; {rebuild}"

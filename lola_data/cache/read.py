@@ -14,7 +14,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from lola_data.cache import freshness, layout
+from lola_data.cache import layout
+from lola_data.cache.check import size_mismatches, staleness
 from lola_data.errors import StoreError
 from lola_data.store import stats as st
 
@@ -30,20 +31,13 @@ class SampleCache:
             raise StoreError(f"{self.root}: no sampling cache; run `{layout.rebuild_command(self.root)}`")
         self.manifest = json.loads(path.read_text())
         self.rebuild = layout.rebuild_command(self.root, self.manifest.get("options"))
-        if self.manifest.get("version") != layout.VERSION:
-            raise StoreError(f"{self.dir}: cache version {self.manifest.get('version')} is not {layout.VERSION}; "
-                             f"run `{self.rebuild}`")
-        if check_fresh:
-            change = freshness.first_change(self.manifest["sources"], freshness.identity(self.root))
-            if change:
-                raise StoreError(f"{self.dir}: stale sampling cache: {change} since it was built; "
-                                 f"run `{self.rebuild}`")
-            for name, size in self.manifest["bytes"].items():  # a stat per file: truncation fails here, not mid-run
-                path = self.dir / name
-                if not path.exists() or path.stat().st_size != size:
-                    found = f"{path.stat().st_size} bytes" if path.exists() else "missing"
-                    raise StoreError(f"{path}: damaged sampling cache ({found}, the build wrote {size} bytes); "
-                                     f"run `{self.rebuild}`")
+        if check_fresh:  # a stat per source and cache file: a stale or truncated cache fails here, not mid-run
+            stale = staleness(self.root, self.manifest)
+            if stale:
+                raise StoreError(f"{self.dir}: {stale}; run `{self.rebuild}`")
+            for name, found in size_mismatches(self.dir, self.manifest)[:1]:
+                raise StoreError(f"{self.dir / name}: damaged sampling cache ({found}, the build wrote "
+                                 f"{self.manifest['bytes'][name]} bytes); run `{self.rebuild}`")
         self.stats = st.from_json(self.manifest["stats"])
         self.episodes = np.load(self.dir / "episodes.npy")
         self.options = self.manifest["options"]
