@@ -14,7 +14,7 @@ import pytest
 
 from converters.agibot import vectors
 from converters.agibot.convert import NAME, AgibotOptions, run_agibot
-from converters.agibot.raw_writer import PER_ARM_INDEXED, EpisodeSpec, column_value, real_index, write_release
+from converters.agibot.raw_writer import EpisodeSpec, column_value, real_index, write_release
 from lola_data.cli import main
 from lola_data.store import DatasetReader, validate_store
 from lola_data.store.seal import read_ledger
