@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import gc
 import sys
 import traceback
 from pathlib import Path
@@ -212,7 +213,7 @@ def _mix(args: argparse.Namespace) -> None:
         raise LolaDataError(f"--rank {args.rank} is not below --world-size {args.world_size} (ranks count from 0)")
     opt = MixOptions(samples=args.samples, seed=args.seed, rank=args.rank, world_size=args.world_size,
                      start_step=args.start_step, batch_size=args.batch_size, allow_missing=args.allow_missing,
-                     index_only=args.index_only, strict=args.strict, workers=_given(args.workers, 0), report=args.report,
+                     index_only=args.index_only, strict=args.strict, workers=args.workers, report=args.report,
                      dump_index=args.dump_index, preview=args.preview)
     run_mix(args.spec, args.store, opt)
     for what, p in (("report", opt.report), ("index", opt.dump_index), ("preview", opt.preview)):
@@ -224,7 +225,7 @@ def _add_mix(sub) -> None:
     s = sub.add_parser("mix", help="sample a mixture spec from a store, exactly as training would",
                        description="Sample a mixture spec from a store, assembling every sample as training would; "
                                    "print per-dataset target vs realized counts.")
-    _data_flags(s, "spec", "0, in the main process", required=True)
+    _data_flags(s, "spec", "one per usable CPU core, at most 8 and one per batch; 0 runs in-process", required=True)
     s.add_argument("--samples", type=positive_int, default=10_000, help="samples to produce on this rank")
     s.add_argument("--rank", type=nonneg_int, default=0, help="this rank, from 0 to --world-size - 1")
     s.add_argument("--world-size", type=positive_int, default=1, help="ranks sharing each global batch")
@@ -375,5 +376,13 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
+def entry() -> None:
+    """The `lola-data` command. Frozen objects are skipped by the interpreter's last garbage
+    collections: with torch loaded that is 0.2-0.3 s off every command's exit."""
+    code = main()
+    gc.freeze()
+    sys.exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()

@@ -14,6 +14,14 @@ class LolaDataError(Exception):
     exit_code = 1
 
 
+def rebuilt(cls: type[LolaDataError], message: str) -> LolaDataError:
+    """An error of class `cls` carrying `message`, made without its constructor (which may take
+    parts, not a message): how an error crosses from a DataLoader worker to the main process."""
+    exc = cls.__new__(cls)
+    Exception.__init__(exc, message)
+    return exc
+
+
 class StoreError(LolaDataError):
     """The store on disk is missing, unreadable or inconsistent."""
 

@@ -9,6 +9,7 @@ import pytest
 
 from helpers import FPS, psnr, small_episode, small_features, write_dataset
 from lola_data.cache import CacheOptions, SampleCache, build_cache
+from lola_data.cache.read import copy_rows, to_planes
 from lola_data.cache.resize import fit
 from lola_data.cli import main
 from lola_data.errors import StoreError
@@ -126,3 +127,21 @@ def test_normalization_round_trips_and_maps_quantiles_to_unit_range(mode):
         assert np.allclose(y[:, :3].mean(0), 0, atol=1e-5) and np.allclose(y[:, :3].std(0), 1, atol=1e-4)
     with pytest.raises(StoreError, match="q01"):
         Normalizer.from_stats({"mean": 0}, "q01_q99", "where")
+
+
+@pytest.mark.parametrize("rows", [[5, 6, 7, 8], [3, 3, 3, 4, 5], [0, 0, 0, 0], [9], [2, 4, 5, 5, 1, 2], [7, 6, 5]])
+def test_copy_rows_equals_a_gather_for_runs_repeats_and_jumps(rows):
+    src = np.random.default_rng(0).integers(0, 255, (10, 3, 4, 4), dtype=np.uint8)
+    out = np.zeros((len(rows), 3, 4, 4), np.uint8)
+    copy_rows(src, rows, out)
+    np.testing.assert_array_equal(out, src[rows])
+
+
+def test_to_planes_writes_channel_first_in_place_even_into_a_strided_array():
+    img = np.random.default_rng(1).integers(0, 255, (6, 5, 3), dtype=np.uint8)
+    dense = np.zeros((3, 6, 5), np.uint8)
+    to_planes(img, dense)
+    np.testing.assert_array_equal(dense, img.transpose(2, 0, 1))
+    strided = np.zeros((3, 6, 10), np.uint8)[:, :, ::2]  # cv2.split would write elsewhere: the fallback copies
+    to_planes(img, strided)
+    np.testing.assert_array_equal(strided, img.transpose(2, 0, 1))

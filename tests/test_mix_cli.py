@@ -95,3 +95,20 @@ def test_a_store_without_caches_fails_in_one_line_before_any_work(tmp_path, caps
                  "--samples", "10"]) == 1
     err = capsys.readouterr().err.strip().splitlines()[-1]
     assert err.startswith("lola-data: error: ") and "no sampling cache; run `lola-data cache build" in err
+
+
+@pytest.mark.parametrize("workers", ["0", "2"])
+def test_a_frame_damaged_mid_run_is_one_line_from_a_worker_too(tmp_path, capsys, workers):
+    write_indexed(tmp_path / "s", "fractal20220817_data", [30], ("primary",))
+    build_store_cache(tmp_path / "s", progress=False)
+    blob = tmp_path / "s/fractal20220817_data/lola/cache/primary.224.jpg"
+    offsets = np.load(str(blob) + ".idx.npy")
+    with open(blob, "r+b") as fh:  # same size, so only the decode of that frame finds it
+        fh.seek(int(offsets[-2]))
+        fh.write(b"\x00" * int(offsets[-1] - offsets[-2]))
+    assert main(["mix", "--spec", PRETRAIN, "--store", str(tmp_path / "s"), "--allow-missing", "--workers", workers,
+                 "--batch-size", "30", "--samples", "120"]) == 1
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    last = err.strip().splitlines()[-1]
+    assert last.startswith("lola-data: error: ") and "primary.224.jpg: frame row 29 is damaged" in last

@@ -22,6 +22,34 @@ from lola_data.store import stats as st
 cv2.setNumThreads(1)  # one decode per call; parallelism comes from DataLoader workers
 
 
+def copy_rows(src: np.ndarray, rows: list[int], out: np.ndarray) -> None:
+    """out[k] = src[rows[k]] by slices: a run of consecutive rows is one copy, a repeated row one
+    broadcast (3x faster than a gather for a 25-frame history)."""
+    k, n = 0, len(rows)
+    while k < n:
+        j, first = k + 1, rows[k]
+        if j < n and rows[j] == first:
+            while j < n and rows[j] == first:
+                j += 1
+            out[k:j] = src[first]
+        else:
+            while j < n and rows[j] == rows[j - 1] + 1:
+                j += 1
+            out[k:j] = src[first:first + j - k]
+        k = j
+
+
+def to_planes(img: np.ndarray, out: np.ndarray) -> None:
+    """An HWC image into a CHW array. cv2.split writes contiguous planes in place, 4x faster than
+    a transposed copy; should it allocate instead (another dtype), the copy below still runs."""
+    planes = [out[c] for c in range(out.shape[0])]
+    if all(p.flags.c_contiguous for p in planes):
+        written = cv2.split(img, planes)
+        if all(w.ctypes.data == p.ctypes.data for w, p in zip(written, planes)):
+            return
+    out[:] = img.transpose(2, 0, 1)
+
+
 class SampleCache:
     def __init__(self, dataset_root: str | Path, *, check_fresh: bool = True):
         self.root = Path(dataset_root)
@@ -71,9 +99,9 @@ class SampleCache:
     def frames(self, camera: str, size: int, rows: np.ndarray, out: np.ndarray) -> None:
         """Write uint8 channel-first frames at global frame `rows` into `out` [K, 3, size, size].
 
-        Repeated rows (a history clamped at the episode start) are read and decoded once.
+        A row repeated next to itself (a history clamped at the episode start) is read once.
         """
-        rows = np.asarray(rows, dtype=np.int64)
+        rows = np.asarray(rows, dtype=np.int64).tolist()
         fmt = self._formats.get((camera, size))
         if fmt is None:
             raise StoreError(f"{self.dir}: no {size}x{size} rendition of camera {camera!r}")
@@ -81,19 +109,20 @@ class SampleCache:
             key = (camera, size)
             if key not in self._raw:
                 self._raw[key] = np.load(layout.raw_path(self.dir, camera, size), mmap_mode="r")
-            np.take(self._raw[key], rows, axis=0, out=out)
+            copy_rows(self._raw[key], rows, out)
             return
         fd, offsets = self._jpeg_stream(camera, size)
-        unique, where = np.unique(rows, return_inverse=True)
-        for u, row in enumerate(unique):
+        for k, row in enumerate(rows):
+            if k and row == rows[k - 1]:
+                out[k] = out[k - 1]
+                continue
             start, end = int(offsets[row]), int(offsets[row + 1])
             buf = os.pread(fd, end - start, start)
             img = cv2.imdecode(np.frombuffer(buf, np.uint8), cv2.IMREAD_COLOR_RGB) if len(buf) == end - start else None
             if img is None or img.shape[:2] != (size, size):
                 raise StoreError(f"{layout.jpeg_paths(self.dir, camera, size)[0]}: frame row {row} is damaged; "
                                  f"run `{self.rebuild}`")
-            for k in np.nonzero(where == u)[0]:
-                out[k] = img.transpose(2, 0, 1)
+            to_planes(img, out[k])
 
     def _jpeg_stream(self, camera: str, size: int) -> tuple[int, np.ndarray]:
         key = (camera, size)

@@ -245,7 +245,7 @@ def build_cost(store: Path, frames: int, cameras: int, dataset: str = DATASET) -
             "cache_bytes": sum(p.stat().st_size for p in cache)}
 
 
-_MIX = "import sys\nfrom lola_data.cli import main\nsys.exit(main(sys.argv[1:]))"
+_MIX = "from lola_data.cli import entry\nentry()"  # the `lola-data` command itself
 
 
 def whole_mix(target: Target, samples: int, repeats: int) -> dict:

@@ -22,7 +22,7 @@ from typing import Iterator
 import torch
 from torch.utils.data import DataLoader, IterableDataset, get_worker_info
 
-from lola_data.errors import LolaDataError
+from lola_data.errors import LolaDataError, rebuilt
 from lola_data.mixture.bind import BoundMixture, bind
 from lola_data.mixture.filters import filter_mixture
 from lola_data.mixture.schedule import Schedule
@@ -72,6 +72,7 @@ class StreamPlan:
 
 
 IN_PROCESS_BUFFERS = 3  # the batch the consumer holds, the one being built, one spare
+WORKER_ERROR = "worker_error"  # the key of the one item a worker yields when it hits a LolaDataError
 
 
 class LolaStream(IterableDataset):
@@ -97,7 +98,15 @@ class LolaStream(IterableDataset):
         end = None if self.steps is None else self.start_step + self.steps
         while end is None or step < end:
             rows = self.plan.schedule.rows(step, self.rank, self.world_size)
-            batch = self.plan.assembler.batch(rows, pool)
+            try:
+                batch = self.plan.assembler.batch(rows, pool)
+            except LolaDataError as exc:
+                if info is None:
+                    raise
+                # torch would re-raise it in the main process with the worker's traceback in
+                # the message; handed over as data, it stays the one-line error it is
+                yield {WORKER_ERROR: (type(exc), str(exc))}
+                return
             batch["buffer_worker"] = worker
             yield batch
             del batch  # in-process, the pool sees the batch free as soon as the consumer drops it
@@ -108,6 +117,14 @@ _RESUME_HINTS = {"seed": "the seed differs (--seed or the spec's seed:)",
                  "spec": "the mixture spec's content differs (another --spec, or the file was edited)",
                  "global_batch_size": "the global batch differs (--batch-size)",
                  "datasets": "the store holds other datasets of the spec (--store, --allow-missing)"}
+
+
+def default_workers(steps: int) -> int:
+    """`mix`'s default: one worker per usable CPU core, at most 8 and at most one per batch;
+    none where that would be one worker (it only adds the hand-over to in-process work)."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    n = min(cores if cores else 1, 8, steps)
+    return n if n > 1 else 0
 
 
 def _dist_defaults(rank: int | None, world_size: int | None) -> tuple[int, int]:
@@ -138,6 +155,8 @@ class LolaDataLoader:
         extra = {"prefetch_factor": self.prefetch_factor} if self.num_workers else {}
         loader = DataLoader(ds, batch_size=None, num_workers=self.num_workers, pin_memory=self.pin_memory, **extra)
         for batch in loader:
+            if WORKER_ERROR in batch:
+                raise rebuilt(*batch[WORKER_ERROR])
             worker, slot = batch.pop("buffer_worker"), batch.pop("buffer_slot")
             if returns:
                 returns.collect()

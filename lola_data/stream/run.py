@@ -17,7 +17,7 @@ from lola_data.mixture.filters import render_filters
 from lola_data.mixture.schedule import Rows
 from lola_data.store.atomic import atomic_write, atomic_write_json
 from lola_data.stream.audit import FillAudit, render_audit
-from lola_data.stream.loader import LolaDataLoader, StreamPlan
+from lola_data.stream.loader import LolaDataLoader, StreamPlan, default_workers
 
 
 @dataclass
@@ -31,7 +31,7 @@ class MixOptions:
     allow_missing: bool = False
     index_only: bool = False
     strict: bool = False  # an empty view slot or a NaN/inf value is an error, not an audit line
-    workers: int = 0
+    workers: int | None = None  # DataLoader workers; None: one per usable core (loader.default_workers)
     report: Path | None = None
     dump_index: Path | None = None
     preview: Path | None = None
@@ -68,8 +68,9 @@ def run_mix(spec: str | Path, store: str | Path, opt: MixOptions) -> dict:
     counts = np.zeros(len(present), np.int64)
     dump: list[Rows] = []
     first_seen: dict[int, int] = {}
-    audit = None
-    if not opt.index_only:  # opens every cache: a missing or stale one fails here, before the progress bar
+    audit, workers = None, 0
+    if not opt.index_only:
+        workers = default_workers(steps) if opt.workers is None else opt.workers  # opens every cache: a missing or stale one fails here, before the progress bar
         audit = FillAudit(plan.assembler.sources, plan.spec.sample.views)
     t0 = time.perf_counter()
     # closed on an error too, so the one-line error starts on a line of its own
@@ -78,7 +79,7 @@ def run_mix(spec: str | Path, store: str | Path, opt: MixOptions) -> dict:
             batches = ((plan.schedule.rows(s, opt.rank, opt.world_size), None)
                        for s in range(opt.start_step, opt.start_step + steps))
         else:
-            loader = LolaDataLoader(plan, opt.rank, opt.world_size, opt.workers, opt.start_step, steps)
+            loader = LolaDataLoader(plan, opt.rank, opt.world_size, workers, opt.start_step, steps)
             batches = ((_rows_of(b), b) for b in loader)
         done, per_batch = 0, []
         for rows, batch in batches:
@@ -100,6 +101,7 @@ def run_mix(spec: str | Path, store: str | Path, opt: MixOptions) -> dict:
     seconds = time.perf_counter() - t0
     targets = np.array([float(m.target) for m in present])
     report = _report(plan, opt, counts, done, seconds, steps, _max_running_deviation(per_batch, targets))
+    report["workers"] = workers
     report["fill"] = audit.to_json() if audit else None
     report["filters"] = {m.entry.name: f.to_json() for m, f in zip(present, plan.filtering) if f}
     for row in report["fill"] or []:  # the audit rows say how many anchors the filters left
@@ -151,6 +153,8 @@ def render_table(report: dict) -> str:
         lines.append(f"{shown:<34} {d['paper_weight']:>7g} {d['target_fraction']:>8.3%} {d['count']:>8d} "
                      f"{d['fraction']:>8.3%}")
     speed = f", {report['samples_per_second']} samples/s" if report["samples_per_second"] else ""
+    if report["assembled"]:
+        speed += f", {report['workers']} workers" if report["workers"] else ", in-process"
     dev = report["max_running_deviation"]
     shown = "n/a (less than one batch)" if dev is None else f"{dev:.2f} samples"
     lines.append(f"{report['samples']} samples ({'assembled' if report['assembled'] else 'index only'}{speed}), "
