@@ -31,6 +31,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="build/bench")
     ap.add_argument("--samples", type=int, default=1024, help="timed samples per run, both sides")
+    ap.add_argument("--worker-samples", type=int, default=2048, help="timed samples per run of the workers comparison")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--rss-samples", type=int, default=20_000)
     ap.add_argument("--kinds", default="realistic,synthetic", help="benchmark stores (bench_stores.py)")
@@ -46,7 +47,7 @@ def main() -> None:
         bridge = out / "bridge-store"
         if not (bridge / "bridge_dataset" / "meta" / "info.json").exists():
             run_oxe(BRIDGE, bridge, OxeOptions(progress=False, cache=False))
-    run_bench(BenchOptions(out=out, samples=a.samples, repeats=a.repeats, rss_samples=a.rss_samples,
+    run_bench(BenchOptions(out=out, samples=a.samples, worker_samples=a.worker_samples, repeats=a.repeats, rss_samples=a.rss_samples,
                            kinds=_names(a.kinds), peer_kinds=_names(a.peer_kinds), peer_cold=_names(a.peer_cold),
                            batch_sizes=tuple(int(x) for x in a.batch_sizes.split(",")), bridge=bridge, large_build=not a.no_large_build,
                            lerobot_python=os.environ.get("LEROBOT_PYTHON"), report=out / "stream.json"))

@@ -46,6 +46,7 @@ WARMUP_BATCHES = 2
 class BenchOptions:
     out: Path = Path("build/bench")
     samples: int = 1024  # timed samples per run, both sides
+    worker_samples: int = 2048  # per run of the workers-against-in-process comparison
     repeats: int = 3
     workers: tuple[int, ...] = (0, 1, 2)
     batch: int = 64  # per-rank batch of the main figures
@@ -128,18 +129,19 @@ def _cpu_seconds() -> float:
     return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
 
 
-def stream_run(target: Target, batch: int, workers: int, samples: int, cold: str) -> dict:
+def stream_run(target: Target, batch: int, workers: int, samples: int, cold: str,
+               warmup: int = WARMUP_BATCHES) -> dict:
     plan = target.plan(batch)
     steps = max(1, samples // batch)
     files = target.cache_files
     resident = _cold_start(plan, cold, files)
     cpu = _cpu_seconds()
-    it = iter(LolaDataLoader(plan, 0, 1, workers, steps=steps + WARMUP_BATCHES))
-    for _ in range(WARMUP_BATCHES):
+    it = iter(LolaDataLoader(plan, 0, 1, workers, steps=steps + warmup))
+    for _ in range(warmup):
         next(it)
     sps, per_sample = _timed(plan, lambda: next(it), steps, cold if workers == 0 else "none", files)
     assert next(it, None) is None  # the loader ends, so its workers are joined and their CPU time counted
-    cpu = (_cpu_seconds() - cpu) / ((steps + WARMUP_BATCHES) * batch)
+    cpu = (_cpu_seconds() - cpu) / ((steps + warmup) * batch)
     out = {"sps": sps, "resident_after_evict": resident, "cpu_ms_per_sample": 1000 * cpu}
     if workers == 0:
         out["read_bytes_per_sample"] = per_sample
@@ -176,7 +178,20 @@ def floor_run(target: Target, batch: int, samples: int, cold: str) -> dict:
 
 
 def repeated(run: Callable[[], dict], repeats: int) -> dict:
-    runs = [run() for _ in range(repeats)]
+    return _summary([run() for _ in range(repeats)])
+
+
+def interleaved(runs: dict, repeats: int) -> dict:
+    """`repeated` for several configurations, run in turn (a, b, c, a, b, c, ...): a machine whose
+    speed drifts between runs moves them alike, so the ratios between them hold."""
+    got: dict = {k: [] for k in runs}
+    for _ in range(repeats):
+        for k, run in runs.items():
+            got[k].append(run())
+    return {k: _summary(v) for k, v in got.items()}
+
+
+def _summary(runs: list[dict]) -> dict:
     rates = [r["sps"] for r in runs]
     out = {"sps": round(_median(rates), 1), "runs": [round(x, 1) for x in sorted(rates)]}
     for key in ("read_bytes_per_sample", "resident_after_evict", "cpu_ms_per_sample"):

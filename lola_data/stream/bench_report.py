@@ -8,6 +8,7 @@ import time
 
 from lola_data.stream import bench as b
 from lola_data.stream.bench_stores import BenchStore, write_store
+from lola_data.stream.loader import pool_batches
 
 
 def _log(*parts: object) -> None:
@@ -55,10 +56,17 @@ def _target(opt: b.BenchOptions, t: b.Target, frames: int, cameras: int, fig: di
         samples = max(opt.samples, 8 * size)
         f["batch_sweep"][str(size)] = b.repeated(lambda: b.stream_run(t, size, 0, samples, "none"), opt.repeats)
         _say(t.name, "batch", size, f["batch_sweep"][str(size)])
-    for w in opt.workers:
-        for cold in ("none", "start"):
+    # Workers against in-process, in turn (0, 1, 2, 0, 1, 2, ...), each run after its pools are
+    # filled (pool_batches): a steady state, and drift between runs moves all counts alike.
+    f["workers"] = {}
+    for cold in ("none", "start"):
+        got = b.interleaved({w: (lambda w=w: b.stream_run(t, opt.batch, w, opt.worker_samples, cold,
+                                                          warmup=pool_batches(w))) for w in opt.workers}, opt.repeats)
+        f["workers"][cold] = {str(w): m for w, m in got.items()}
+        for w, m in got.items():
             if w:
-                stream(w, cold)
+                f["stream"][f"workers_{w}"][cold] = m
+        _say(t.name, "workers", cold, f["workers"][cold])
     stream(0, "every_batch")  # workers read ahead: a per-batch eviction cannot be placed between their reads
     for cold in b.COLD:
         f["floor"][cold] = b.repeated(lambda: b.floor_run(t, opt.batch, opt.samples, cold), opt.repeats)
@@ -75,11 +83,11 @@ def _target(opt: b.BenchOptions, t: b.Target, frames: int, cameras: int, fig: di
 def _ratios(opt: b.BenchOptions, f: dict) -> dict:
     s0 = f["stream"]["workers_0"]
     r: dict = {f"floor_over_stream_{c}": round(f["floor"][c]["sps"] / s0[c]["sps"], 2) for c in b.COLD}
-    if "workers_1" in f["stream"]:
-        r["one_worker_over_in_process"] = round(f["stream"]["workers_1"]["none"]["sps"] / s0["none"]["sps"], 2)
-    if "workers_2" in f["stream"] and "workers_1" in f["stream"]:
-        r["two_workers_over_one"] = round(f["stream"]["workers_2"]["none"]["sps"] /
-                                          f["stream"]["workers_1"]["none"]["sps"], 2)
+    w = f.get("workers", {}).get("none", {})
+    if "0" in w and "1" in w:
+        r["one_worker_over_in_process"] = round(w["1"]["sps"] / w["0"]["sps"], 2)
+    if "1" in w and "2" in w:
+        r["two_workers_over_one"] = round(w["2"]["sps"] / w["1"]["sps"], 2)
     sweep = f["batch_sweep"]
     if "16" in sweep and "128" in sweep:
         r["batch_128_over_16"] = round(sweep["128"]["sps"] / sweep["16"]["sps"], 2)
@@ -152,6 +160,8 @@ def render_markdown(fig: dict) -> str:
         lines += [f"### {name}", "", "| what | warm | cold at start | cold every batch |", "|---|---|---|---|"]
         rows = [("decode-only floor", f["floor"])] + [(f"our stream, {k.split('_')[1]} workers", v)
                                                         for k, v in f["stream"].items()]
+        if "workers" in f:
+            rows.insert(2, ("our stream, 0 workers, in turn with 1 and 2", {c: f["workers"][c]["0"] for c in f["workers"]}))
         if "lerobot" in f:
             rows.append(("LeRobot 0.6.1", f["lerobot"]))
         for label, by_cold in rows:

@@ -72,7 +72,19 @@ class StreamPlan:
 
 
 IN_PROCESS_BUFFERS = 3  # the batch the consumer holds, the one being built, one spare
-WORKER_ERROR = "worker_error"  # the key of the one item a worker yields when it hits a LolaDataError
+WORKER_ERROR = "worker_error"
+
+
+def worker_slots(prefetch_factor: int) -> int:
+    """Pooled storages per worker: prefetch_factor batches queued, one held by the consumer, one
+    the loader has not yet seen dropped, one being built."""
+    return prefetch_factor + 3
+
+
+def pool_batches(workers: int, prefetch_factor: int = 2) -> int:
+    """Batches after which every pooled storage exists: from then on no batch is freshly allocated."""
+    return workers * worker_slots(prefetch_factor) if workers else IN_PROCESS_BUFFERS
+  # the key of the one item a worker yields when it hits a LolaDataError
 
 
 class LolaStream(IterableDataset):
@@ -147,9 +159,7 @@ class LolaDataLoader:
     def __iter__(self) -> Iterator[dict]:
         remaining = None if self.end is None else max(0, self.end - self.step)
         self.plan.assembler  # open every cache here: a bad store fails in one line, not inside a worker
-        # A worker's batches in flight: prefetch_factor queued, one held by the consumer, one the
-        # loader has not yet seen dropped, one being built.
-        table = ReturnTable(self.num_workers, self.prefetch_factor + 3) if self.num_workers else None
+        table = ReturnTable(self.num_workers, worker_slots(self.prefetch_factor)) if self.num_workers else None
         returns = Returns(table) if table else None
         ds = LolaStream(self.plan, self.rank, self.world_size, self.step, remaining, table)
         extra = {"prefetch_factor": self.prefetch_factor} if self.num_workers else {}
