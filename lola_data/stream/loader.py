@@ -72,7 +72,7 @@ class StreamPlan:
 
 
 IN_PROCESS_BUFFERS = 3  # the batch the consumer holds, the one being built, one spare
-WORKER_ERROR = "worker_error"
+WORKER_ERROR = "worker_error"  # the key of the one item a worker yields when it hits a LolaDataError
 
 
 def worker_slots(prefetch_factor: int) -> int:
@@ -84,7 +84,6 @@ def worker_slots(prefetch_factor: int) -> int:
 def pool_batches(workers: int, prefetch_factor: int = 2) -> int:
     """Batches after which every pooled storage exists: from then on no batch is freshly allocated."""
     return workers * worker_slots(prefetch_factor) if workers else IN_PROCESS_BUFFERS
-  # the key of the one item a worker yields when it hits a LolaDataError
 
 
 class LolaStream(IterableDataset):
