@@ -298,7 +298,7 @@ def _add_bench(sub) -> None:
                    help="folder for the generated benchmark store")
     s.add_argument("--samples", type=positive_int, default=2048, help="samples per measurement")
     s.add_argument("--workers", type=nonneg_int, nargs="+", default=[0, 1, 2], metavar="N",
-                   help="DataLoader worker counts to measure, one run each")
+                   help="DataLoader worker counts to compare, run in turn")
     s.add_argument("--rss-samples", type=nonneg_int, default=20_000, help="samples for the RSS-growth run (0 skips it)")
     s.add_argument("--lerobot-python", type=existing_file, metavar="PY",
                    help="python of a venv with lerobot 0.6.1 (runs the peer; default: no peer)")

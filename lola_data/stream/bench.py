@@ -3,7 +3,8 @@
 Both sides build the paper's sample (mixtures/pretrain.yaml: 3 current views at 224, 25
 consecutive history frames of `primary` at 112, 16 actions, state, q01/q99-normalized and
 padded to 48) for the same anchors from the same store: `samples` timed after a 2-batch
-warm-up, `repeats` times, median reported, every run listed. The decode-only floor is timed the
+warm-up, `repeats` times, median reported, every run listed. Worker counts are compared in
+turn (`interleaved`), each run after its batch pools are filled. The decode-only floor is timed the
 same way. Every figure is taken warm (files in page cache), cold at the start (the files
 evicted before each run) and cold throughout (evicted before every batch, clock paused: a
 cache far larger than memory), on synthetic and on realistic frames (bench_stores.py), and on

@@ -69,8 +69,8 @@ def run_mix(spec: str | Path, store: str | Path, opt: MixOptions) -> dict:
     dump: list[Rows] = []
     first_seen: dict[int, int] = {}
     audit, workers = None, 0
-    if not opt.index_only:
-        workers = default_workers(steps) if opt.workers is None else opt.workers  # opens every cache: a missing or stale one fails here, before the progress bar
+    if not opt.index_only:  # opens every cache: a missing or stale one fails here, before the progress bar
+        workers = default_workers(steps) if opt.workers is None else opt.workers
         audit = FillAudit(plan.assembler.sources, plan.spec.sample.views)
     t0 = time.perf_counter()
     # closed on an error too, so the one-line error starts on a line of its own
