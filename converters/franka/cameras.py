@@ -4,7 +4,8 @@
 Every image topic of a log (sensor_msgs Image and CompressedImage, Foxglove CompressedImage and
 RawImage) is either mapped to a view or listed as unmapped. Auto naming reads the topic's words:
 wrist/hand/gripper -> `wrist`, top/overhead -> `top`; of the rest, one named right/front/main
-(else the first by name) -> `primary`, left/side (else the next) -> `secondary`, and any
+(else the first not named left/side, else the first by name) -> `primary`, left/side (else the
+next) -> `secondary`, and any
 further camera keeps a descriptive name from its topic (`/cam_extra/image` -> `extra`).
 Depth and infrared streams (realsense2_camera's `depth/`, `infra1/`, ...) are never auto views;
 they are listed as unmapped, as is the raw twin `T` of a camera recorded as `T/compressed` too.

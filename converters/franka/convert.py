@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import json
 import sys
+from collections import Counter
 import time
 from contextlib import ExitStack
 from dataclasses import dataclass
@@ -183,7 +184,9 @@ def check_frames(ep: Episode, topics: TopicMap, fps: int) -> Checked:
 
 
 def convert_log(path: Path, topics: TopicMap, opt: FrankaOptions, writer_for) -> dict:
-    ep = read_episode(path, topics, opt.cameras)
+    # a pose reference needs the pose topic; otherwise the pose is optional (FK of the joints)
+    required = ("arm", "gripper") + (("pose",) if topics.reference == "pose" else ())
+    ep = read_episode(path, topics, opt.cameras, required=required)
     chk = check_frames(ep, topics, opt.fps)
     used = {role: s.topic for role, s in ep.streams.items()}
     res, start = chk.res, int(ep.streams[topics.reference].times.min())
@@ -199,10 +202,13 @@ def convert_log(path: Path, topics: TopicMap, opt: FrankaOptions, writer_for) ->
         result["warnings"].append(f"{path.name}: no frame has every stream fresh; nothing written")
         return result
     writer: DatasetWriter = writer_for({v: chk.shapes[v] for v in ep.cameras.views}, used)  # frames: all decoded
-    have = sorted(k.rsplit(".", 1)[-1] for k in writer.schema.features.video_keys)
-    if sorted(chk.shapes) != have:
-        raise LogError(f"{path}: cameras {', '.join(sorted(chk.shapes)) or 'none'}; the dataset has "
-                       f"{', '.join(have) or 'none'} (from its first log)")
+    # every check before the first episode, so a log that fails leaves nothing staged
+    have = {k.rsplit(".", 1)[-1]: tuple(writer.schema.features[k].shape[:2]) for k in writer.schema.features.video_keys}
+    if chk.shapes != have:
+        def show(views: dict) -> str:
+            return ", ".join(f"{v} {h}x{w}" for v, (h, w) in sorted(views.items())) or "none"
+        raise LogError(f"{path}: cameras {show(chk.shapes)} (height x width); the dataset has {show(have)} "
+                       f"(from its first log)")
     default = opt.instruction or path.stem.replace("_", " ")
     for k, run in enumerate(res.runs):
         key = f"{path.stem}/run-{k:03d}"
@@ -214,7 +220,7 @@ def convert_log(path: Path, topics: TopicMap, opt: FrankaOptions, writer_for) ->
                 "marks_s": json.loads(ep.metadata.get("marks_s", "[]")), "run": k,
                 "start_s": round((int(run.times[0]) - start) / 1e9, 6)}
         sidecar.stage_meta(writer.store, NAME, key, meta)
-        writer.add_episode(key, run_columns(chk.streams, run, have), tasks)
+        writer.add_episode(key, run_columns(chk.streams, run, sorted(have)), tasks)
         result["episodes_written"] += 1
     return result
 
@@ -260,9 +266,9 @@ def run_franka(src: str | Path, store: str | Path, opt: FrankaOptions) -> dict:
             for w in results[-1]["warnings"]:
                 tqdm.write(f"lola-data: warning: {w}", file=sys.stderr)
     if not results:
-        raise LogError(f"{src}: none of {len(logs)} log(s) converted; the report lists why")
+        raise LogError(f"{src}: none of {len(logs)} log(s) converted; the 'lola-data: skipped:' lines above say why")
     if not any(r["frames"] for r in results):
-        drops = {k: v for r in results for k, v in r["dropped"].items()}
+        drops = sum((Counter(r["dropped"]) for r in results), Counter())
         raise LogError(f"{src}: no frame has every stream fresh (dropped: "
                        f"{', '.join(f'{k} {v}' for k, v in sorted(drops.items())) or 'none'}); nothing written")
     sidecar.merge_meta(store, NAME, META_FILE)
