@@ -5,9 +5,10 @@ from __future__ import annotations
 
 import pytest
 import torch
+from torch.utils.data import DataLoader
 
 from lola_data.cache import build_store_cache
-from lola_data.stream import StreamPlan, make_dataloader
+from lola_data.stream import LolaStream, StreamPlan, make_dataloader
 from lola_data.stream.buffers import BatchPool, Layout
 from stream_helpers import spec_text, write_indexed
 
@@ -73,3 +74,12 @@ def test_held_batches_keep_their_values_and_dropped_ones_are_reused(plan_args, w
     assert len(pointers) <= pooled + 1 < STEPS  # storages came back round (+1: the one the view kept)
     assert "buffer_slot" not in batch and "buffer_worker" not in batch
 
+
+
+def test_the_stream_in_a_callers_own_dataloader_never_reuses_a_held_batch(plan_args):
+    store, spec = plan_args
+    plan = StreamPlan(store, spec, 12)
+    held = list(DataLoader(LolaStream(plan, steps=10), batch_size=None, num_workers=1))
+    assert len(held) == 10
+    for step, batch in enumerate(held):
+        assert _same(batch, _fresh(plan, step)), step

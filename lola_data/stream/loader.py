@@ -101,8 +101,10 @@ class LolaStream(IterableDataset):
     def __iter__(self) -> Iterator[dict]:
         info = get_worker_info()
         worker, workers = (info.id, info.num_workers) if info else (0, 1)
-        if info is None or self.returns is None:
-            pool = BatchPool(IN_PROCESS_BUFFERS, shared=info is not None)
+        if info is None:
+            pool = BatchPool(IN_PROCESS_BUFFERS)
+        elif self.returns is None:  # a caller's own DataLoader: no flag table says when a storage is free
+            pool = BatchPool(0, shared=True)
         else:
             pool = BatchPool(self.returns.slots, shared=True, returns=self.returns.flags[worker])
         step = self.start_step + worker
