@@ -20,14 +20,14 @@ from pathlib import Path
 
 import numpy as np
 
-from lola_data.stream.bench import BENCH_SPEC, BenchOptions, make_store
+from lola_data.cache import build_store_cache
+from lola_data.stream.bench import spec_text
+from lola_data.stream.bench_stores import DATASET, BenchStore, write_store
 from lola_data.train.config import load_config
 from lola_data.train.report import parameter_report
 from lola_data.train.trainer import train
 
-SPEC = BENCH_SPEC.replace("batch_size: 32", "batch_size: 16").replace("state_width: 32", "state_width: 48") \
-    .replace("action_width: 32", "action_width: 48")
-
+SPEC = spec_text(DATASET, 16)  # the stream benchmark's sample (pretrain.yaml's), global batch 16
 
 
 def main() -> None:
@@ -52,7 +52,8 @@ def main() -> None:
     if a.only == "qwen":
         print(json.dumps(figures, indent=1))
         return
-    store = make_store(BenchOptions(out=out))
+    store = write_store(BenchStore("synthetic", 40, 150), out)
+    build_store_cache(store, progress=False)  # a no-op when the cache is fresh
     spec = out / "train.yaml"
     spec.write_text(SPEC)
     cfg = load_config("tiny")

@@ -164,7 +164,7 @@ def _train_report(args: argparse.Namespace, cfg) -> None:
         if tokens is None:
             raise LolaDataError(f"{args.config}: --plan sizes the qwen2_5_vl backbone; this config is {cfg.model.vlm.kind}")
         gpus, per_node = args.gpus, args.gpus_per_node
-        if gpus < 1 or per_node < 1 or gpus % min(per_node, gpus):
+        if gpus % min(per_node, gpus):  # both are positive integers (the argument types)
             raise LolaDataError(f"--gpus {gpus} must be a positive multiple of --gpus-per-node {per_node}")
         if cfg.global_batch % gpus:
             raise LolaDataError(f"{args.config}: global batch {cfg.global_batch} does not split over {gpus} GPUs")
@@ -296,7 +296,8 @@ def _add_bench(sub) -> None:
     s = sub.add_parser("bench", help="stream throughput, decode floor, RSS, and LeRobot 0.6.1 on the same store")
     s.add_argument("--out", type=output_dir, default=Path("build/bench"),
                    help="folder for the generated benchmark store")
-    s.add_argument("--samples", type=positive_int, default=2048, help="samples per measurement")
+    s.add_argument("--samples", type=positive_int, default=1024,
+                   help="timed samples per run, both sides (the workers comparison runs 2,048)")
     s.add_argument("--workers", type=nonneg_int, nargs="+", default=[0, 1, 2], metavar="N",
                    help="DataLoader worker counts to compare, run in turn")
     s.add_argument("--rss-samples", type=nonneg_int, default=20_000, help="samples for the RSS-growth run (0 skips it)")

@@ -63,7 +63,9 @@ class SampleCache:
             stale = staleness(self.root, self.manifest)
             if stale:
                 raise StoreError(f"{self.dir}: {stale}; run `{self.rebuild}`")
-            for name, found in size_mismatches(self.dir, self.manifest)[:1]:
+            damaged = size_mismatches(self.dir, self.manifest)
+            if damaged:
+                name, found = damaged[0]
                 raise StoreError(f"{self.dir / name}: damaged sampling cache ({found}, the build wrote "
                                  f"{self.manifest['bytes'][name]} bytes); run `{self.rebuild}`")
         self.stats = st.from_json(self.manifest["stats"])

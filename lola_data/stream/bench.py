@@ -30,7 +30,7 @@ from typing import Callable
 import numpy as np
 import yaml
 
-from lola_data.cache import build_store_cache
+from lola_data.cache import build_store_cache, layout
 from lola_data.stream.bench_stores import DATASET, KINDS, BenchStore, write_store
 from lola_data.stream.loader import LolaDataLoader, StreamPlan
 from lola_data.stream.pagecache import evict, files_under, read_bytes, resident_bytes
@@ -96,7 +96,7 @@ class Target:
 
     @property
     def cache_files(self) -> list[Path]:
-        return files_under(self.store / self.dataset / "lola" / "cache")
+        return files_under(layout.cache_dir(self.store / self.dataset))
 
 
 def _timed(plan: StreamPlan, batches: Callable[[], object], steps: int, cold: str,
@@ -254,7 +254,7 @@ def build_cost(store: Path, frames: int, cameras: int, dataset: str = DATASET) -
     t = time.perf_counter()
     build_store_cache(store, force=True, progress=False)
     wall, cpu = time.perf_counter() - t, time.process_time() - cpu
-    cache = files_under(store / dataset / "lola" / "cache")
+    cache = files_under(layout.cache_dir(store / dataset))
     return {"frames": frames, "camera_frames": frames * cameras, "seconds": round(wall, 2),
             "cpu_seconds": round(cpu, 2), "frames_per_second": round(frames / wall, 1),
             "camera_frames_per_cpu_second": round(frames * cameras / cpu, 1),

@@ -33,7 +33,7 @@ cfg, out = json.loads(Path(sys.argv[1]).read_text()), sys.argv[2]
 dump = sys.argv[3] if len(sys.argv) > 3 else None
 torch.set_num_threads(1)  # one core per loader process, as ours
 root = cfg["root"]
-fps = LeRobotDataset("local/bench", root=root, video_backend="pyav").fps
+fps = json.loads((Path(root) / "meta" / "info.json").read_text())["fps"]
 delta = {cfg["history_key"]: cfg["history_dt"], "action": [k / fps for k in range(cfg["horizon"])]}
 ds = LeRobotDataset("local/bench", root=root, video_backend="pyav", delta_timestamps=delta)
 T_OPEN = time.perf_counter()

@@ -89,9 +89,10 @@ def run_mix(spec: str | Path, store: str | Path, opt: MixOptions) -> dict:
             rows = Rows(rows.global_index[:take], labels, rows.episode[:take], rows.frame[:take])
             if batch is not None:
                 audit.add(batch, take)
+            batch_counts = np.bincount(labels, minlength=len(present))
             if take == per_step:  # the running deviation is taken at whole-batch boundaries
-                per_batch.append(np.bincount(labels, minlength=len(present)))
-            counts += np.bincount(labels, minlength=len(present))
+                per_batch.append(batch_counts)
+            counts += batch_counts
             for k in np.unique(labels):
                 first_seen.setdefault(int(k), int(rows.global_index[np.argmax(labels == k)]))
             if opt.dump_index:
