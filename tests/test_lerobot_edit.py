@@ -200,9 +200,11 @@ def test_edit_cli_errors_are_one_line(tmp_path, capsys):
     for args, code, words in [(["delete-episodes", "0,9"], 1, "no episode 9 (it has 2: 0..1)"),
                               (["delete-episodes", "0,x"], 2, "must be comma-separated integers, got '0,x'"),
                               (["split", "--fraction", "0.2"], 1, "leaves one part empty"),
+                              (["split", "--fraction", "0.5", "--names", "x,x"], 1, "two new names"),
                               (["rename-view", "nope", "top"], 1, "no camera 'observation.images.nope'")]:
         assert main(["edit", str(root), *args]) == code
         err = capsys.readouterr().err
         assert words in err and err.count("\n") == 1, (args, err)
     validate_dataset(root)
     assert DatasetReader(root).num_episodes == 2
+    assert sorted(p.name for p in root.parent.iterdir() if not p.name.startswith(".")) == ["ds"]  # no part written

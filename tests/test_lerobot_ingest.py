@@ -185,6 +185,16 @@ def test_cli_errors_are_one_line(tmp_path, capsys):
     assert "no episode 7 (it has 3)" in capsys.readouterr().err
     assert main(["convert", "lerobot", str(src), "--out", str(tmp_path / "out"), "--episodes", "2", "--no-cache"]) == 0
     assert Store(tmp_path / "out").open("so101").num_episodes == 1
+    for version in ("v2.1_so101-round4.json", "v3.0_so100-follower.json"):  # a template missing from info.json
+        nopath = tmp_path / "nopath" / version[:4]
+        write_lerobot(nopath, version, LENGTHS)
+        info = json.loads((nopath / "meta/info.json").read_text())
+        del info["video_path"]
+        (nopath / "meta/info.json").write_text(json.dumps(info))
+        assert main(["convert", "lerobot", str(nopath), "--out", str(tmp_path / "out2")]) == 1
+        last = capsys.readouterr().err.strip().splitlines()[-1]  # after the progress bar
+        assert last.startswith("lola-data: error: ") and "info.json: video features (" in last, last
+        assert last.endswith("but no video_path")
 
 
 def test_many_datasets_on_ray_survive_a_killed_worker_and_match_in_process(tmp_path, monkeypatch):

@@ -81,6 +81,11 @@ class LeRobotSource:
         if not self.features:
             raise SourceError(f"{self.root / 'meta/info.json'}: no features")
         self.video_keys = [k for k, f in self.features.items() if f.get("dtype") == "video"]
+        info = self.root / "meta/info.json"
+        if not self.info.get("data_path"):
+            raise SourceError(f"{info}: no data_path")
+        if self.video_keys and not self.info.get("video_path"):
+            raise SourceError(f"{info}: video features ({', '.join(self.video_keys)}) but no video_path")
 
     @property
     def name(self) -> str:
@@ -116,15 +121,13 @@ class LeRobotSource:
 
     def _episodes_v2(self) -> list[SourceEpisode]:
         chunks = int(self.info.get("chunks_size", 1000))
-        data_tpl, video_tpl = self.info.get("data_path"), self.info.get("video_path")
-        if not data_tpl:
-            raise SourceError(f"{self.root / 'meta/info.json'}: no data_path")
+        data_tpl, video_tpl = self.info["data_path"], self.info.get("video_path")
         out = []
         for row in sorted(_read_jsonl(self.root / "meta" / "episodes.jsonl"), key=lambda r: r["episode_index"]):
             e = int(row["episode_index"])
             chunk = e // chunks
             videos = {k: VideoRef(self.root / video_tpl.format(episode_chunk=chunk, video_key=k, episode_index=e), 0.0)
-                      for k in self.video_keys} if video_tpl else {}
+                      for k in self.video_keys}
             out.append(SourceEpisode(e, int(row["length"]), list(row.get("tasks") or []),
                                      self.root / data_tpl.format(episode_chunk=chunk, episode_index=e), videos))
         return out

@@ -71,7 +71,7 @@ def check_same_schema(roots: Sequence[Path]) -> None:
             if got != fmt:
                 raise StoreError(f"{root}: {key} is {got.codec} {got.width}x{got.height} with other codec settings than "
                                  f"in {roots[0]} ({fmt.codec} {fmt.width}x{fmt.height}); re-encode one first "
-                                 "(`lola-data convert lerobot STORE/<dataset> --reencode --name NEW`)")
+                                 "(`lola-data convert lerobot STORE/<dataset> --out STORE --reencode --name NEW`)")
 
 
 def _episode(r: DatasetReader, e: int, rename: Mapping[str, str], work: Path) -> tuple[dict, list[str], dict]:

@@ -83,10 +83,14 @@ def split(root: Path, *, fraction: float | None = None, episodes: list[int] | No
     else:
         _check_indices(root, episodes)
         first = sorted(set(episodes))
-    second = [e for e in range(n) if e not in set(first)]
+    chosen = set(first)
+    second = [e for e in range(n) if e not in chosen]
     if not first or not second:
         raise StoreError(f"{root}: that split leaves one part empty ({len(first)} and {len(second)} of {n} episodes)")
     names = names or (f"{root.name}_a", f"{root.name}_b")
+    if names[0] == names[1] or root.name in names:  # one name twice would append the second part to the first
+        raise StoreError(f"split --names: two new names, different from each other and from {root.name!r}; "
+                         f"got {','.join(names)}")
     jobs = [(name, CopyPlan([Part(root, part)]), {"op": "split", "from": root.name, "episodes": part})
             for name, part in zip(names, (first, second))]
     for name, _plan, edit in jobs:

@@ -99,7 +99,7 @@ def export_lerobot_v21(dataset: str | Path, out: str | Path) -> dict:
                 copy_episode(r.video_path(e, key), ep.row[f"videos/{key}/from_timestamp"], ts, r.fps, dst)
             episodes.append({"episode_index": e, "tasks": ep.tasks, "length": ep.length})
             stats_rows.append({"episode_index": e, "stats": _stats_json(r.episode_stats(e))})
-            missing = [k for k in stat_keys if k not in stats_rows[-1]["stats"]]
+            missing = [k for k in stat_keys if not stats_rows[-1]["stats"].get(k)]  # an absent key reads as {}
             if missing:
                 raise StoreError(f"{dataset}: episode {e} has no stats for {missing[0]!r}")
         meta = tmp / "meta"

@@ -57,7 +57,7 @@ def probe(path: Path) -> StreamFormat:
             s = c.streams.video[0]
             cc = s.codec_context
             extra = bytes(cc.extradata or b"")
-            return StreamFormat(cc.codec.name if cc.codec.name != "libdav1d" else "av1", s.width, s.height,
+            return StreamFormat(cc.codec.canonical_name, s.width, s.height,
                                 str(cc.pix_fmt), bool(cc.has_b_frames), hashlib.sha1(extra).hexdigest())
     except (av.FFmpegError, OSError, IndexError) as exc:
         raise VideoDefect(f"{path}: cannot open video ({exc})") from None
