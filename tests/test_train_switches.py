@@ -99,3 +99,11 @@ def test_a_missing_vlm_checkpoint_is_a_one_line_error(data, tmp_path, capsys):
     assert err[-1].startswith(f"lola-data: error: {missing}: cannot load a Qwen2.5-VL checkpoint")
     assert main(["train", "--config", "tiny", "--vlm", str(missing), "--params"]) == 1
     assert "need a qwen2_5_vl backbone" in capsys.readouterr().err
+
+
+def test_a_mistyped_history_as_in_a_config_is_a_one_line_error(tmp_path, capsys):
+    cfg = tmp_path / "typo.yaml"
+    cfg.write_text("model:\n  vlm: {kind: qwen2_5_vl, history_as: vidoe}\n")
+    assert main(["train", "--config", str(cfg), "--plan"]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "typo.yaml: model.vlm.history_as: one of video, images, not 'vidoe'" in err

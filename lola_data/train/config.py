@@ -13,6 +13,9 @@ from lola_data.errors import LolaDataError
 CONFIGS = Path(__file__).with_name("configs")
 
 
+HISTORY_AS = ("video", "images")
+
+
 @dataclass
 class VLMConfig:
     kind: str = "tiny"  # "tiny" (built-in, CPU-trainable) or "qwen2_5_vl" (transformers)
@@ -104,7 +107,11 @@ def load_config(name_or_path: str) -> TrainConfig:
     if not path.exists():
         known = ", ".join(p.stem for p in sorted(CONFIGS.glob("*.yaml")))
         raise LolaDataError(f"no training config {name_or_path!r} (known: {known}, or a YAML path)")
-    return _build(TrainConfig, yaml.safe_load(path.read_text()) or {}, str(path))
+    cfg = _build(TrainConfig, yaml.safe_load(path.read_text()) or {}, str(path))
+    if cfg.model.vlm.history_as not in HISTORY_AS:  # the memory plan reads it too, not only the processor
+        raise LolaDataError(f"{path}: model.vlm.history_as: one of {', '.join(HISTORY_AS)}, "
+                            f"not {cfg.model.vlm.history_as!r}")
+    return cfg
 
 
 def to_dict(cfg: Any) -> dict:

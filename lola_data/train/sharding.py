@@ -61,11 +61,11 @@ def hybrid_mesh(device: torch.device, world: int):
     return init_device_mesh(device.type, (world,), mesh_dim_names=("shard",))
 
 
-def fsdp(model: nn.Module, device: torch.device, world: int) -> nn.Module:
+def fsdp(model: nn.Module, device: torch.device, world: int, bf16: bool = True) -> nn.Module:
     from torch.distributed.fsdp import MixedPrecisionPolicy, fully_shard
 
     mesh = hybrid_mesh(device, world)
-    compute = torch.bfloat16 if device.type == "cuda" else None
+    compute = torch.bfloat16 if bf16 and device.type == "cuda" else None  # as autocast: the config's bf16
     policy = MixedPrecisionPolicy(param_dtype=compute, reduce_dtype=torch.float32)
     for unit in shard_units(model):
         fully_shard(unit, mesh=mesh, mp_policy=policy)

@@ -77,7 +77,7 @@ def _wrap(model: nn.Module, cfg: TrainConfig, device: torch.device, world: int) 
     if cfg.strategy == "fsdp":
         from lola_data.train.sharding import fsdp
 
-        return fsdp(model, device, world)
+        return fsdp(model, device, world, cfg.bf16)
     raise LolaDataError(f"unknown strategy {cfg.strategy!r} (ddp or fsdp)")
 
 
