@@ -64,6 +64,11 @@ def test_init_from_a_different_model_is_a_one_line_error(data, tmp_path, capsys)
     err = capsys.readouterr().err.strip().splitlines()[-1]
     assert err.startswith("lola-data: error: ") and "checkpoint.pt: the run's model does not match" in err
     assert "shapes differ: expert." in err
+    # resuming a run under another model config is the same one line, not torch's list of mismatches
+    assert main(["train", "--config", str(cfg), "--store", str(store), "--spec", str(spec), "--out",
+                 str(tmp_path / "pre"), "--steps", "2"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert err.startswith("lola-data: error: ") and "checkpoint.pt: the run's model does not match" in err
 
 
 def test_the_memory_plan_of_the_paper_s_run(capsys):

@@ -120,14 +120,31 @@ def save_checkpoint(path: Path, model: nn.Module, opt, step: int, loader_state: 
         crash_point("train.checkpoint_saved")
 
 
+def _read_checkpoint(path: Path, hint: str = "") -> dict:
+    try:
+        return torch.load(path, map_location="cpu", weights_only=False)
+    except Exception as exc:  # pickle and zip errors of a damaged file come in many types
+        raise LolaDataError(f"{path}: not a readable checkpoint ({type(exc).__name__}){hint}") from exc
+
+
+def _check_matches(path: Path, model: nn.Module, state: dict) -> None:
+    """One line naming the first differing tensors, instead of torch's list of every mismatch."""
+    own = {k.removeprefix("module."): v for k, v in model.state_dict().items()}  # DDP's prefix; DTensor shapes are global
+    wrong = [f"{k} {tuple(v.shape)} (run: {tuple(state[k].shape)})" for k, v in own.items()
+             if k in state and state[k].shape != v.shape]
+    missing, extra = sorted(own.keys() - state.keys()), sorted(state.keys() - own.keys())
+    if wrong or missing or extra:
+        detail = "; ".join(x for x in (f"shapes differ: {', '.join(wrong[:3])}" if wrong else "",
+                                       f"missing: {', '.join(missing[:3])}" if missing else "",
+                                       f"unexpected: {', '.join(extra[:3])}" if extra else "") if x)
+        raise LolaDataError(f"{path}: the run's model does not match this config ({detail})")
+
+
 def load_checkpoint(path: Path, model: nn.Module, opt) -> dict:
     from torch.distributed.checkpoint.state_dict import set_model_state_dict, set_optimizer_state_dict
 
-    try:
-        ckpt = torch.load(path, map_location="cpu", weights_only=False)
-    except Exception as exc:  # pickle and zip errors of a damaged file come in many types
-        raise LolaDataError(f"{path}: not a readable checkpoint ({type(exc).__name__}); remove it or pass "
-                            f"--fresh") from exc
+    ckpt = _read_checkpoint(path, "; remove it or pass --fresh")
+    _check_matches(path, model, {k.removeprefix("module."): v for k, v in ckpt["model"].items()})
     set_model_state_dict(model, ckpt["model"], options=_full())
     # parameters that never got a gradient (the last VLM layer's outputs feed nothing) have no
     # optimizer state in the checkpoint, exactly as in the run that wrote it
@@ -140,20 +157,8 @@ def init_from(model: nn.Module, run: str | Path) -> None:
     path = Path(run) / "checkpoint.pt" if Path(run).is_dir() else Path(run)
     if not path.exists():
         raise LolaDataError(f"{path}: no checkpoint to initialize from")
-    try:
-        state = torch.load(path, map_location="cpu", weights_only=False)["model"]
-    except Exception as exc:  # pickle and zip errors of a damaged file come in many types
-        raise LolaDataError(f"{path}: not a readable checkpoint ({type(exc).__name__})") from exc
-    state = {k.removeprefix("module."): v for k, v in state.items()}
-    own = model.state_dict()
-    wrong = [f"{k} {tuple(v.shape)} (run: {tuple(state[k].shape)})" for k, v in own.items()
-             if k in state and state[k].shape != v.shape]
-    missing, extra = sorted(own.keys() - state.keys()), sorted(state.keys() - own.keys())
-    if wrong or missing or extra:
-        detail = "; ".join(x for x in (f"shapes differ: {', '.join(wrong[:3])}" if wrong else "",
-                                       f"missing: {', '.join(missing[:3])}" if missing else "",
-                                       f"unexpected: {', '.join(extra[:3])}" if extra else "") if x)
-        raise LolaDataError(f"{path}: the run's model does not match this config ({detail})")
+    state = {k.removeprefix("module."): v for k, v in _read_checkpoint(path)["model"].items()}
+    _check_matches(path, model, state)
     model.load_state_dict(state)
 
 
