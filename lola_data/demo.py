@@ -175,14 +175,13 @@ def run(out: Path, length: int = 40, seed: int = 0, samples: int = 2048, train_s
     print(f"      loss {head:.3f} (first 5 steps) -> {tail:.3f} (last 5), {run.samples_per_second:.1f} samples/s; "
           f"curve: {out / 'train' / 'loss.png'}")
     print(f"      fine-tuning that run for {FINETUNE_STEPS} steps on the Franka teleop data ({FINETUNE_SPEC.name})")
-    tuned = train(replace(cfg, steps=FINETUNE_STEPS, warmup=2, ckpt_every=FINETUNE_STEPS), store, FINETUNE_SPEC,
-                  out / "finetune", init=out / "train")
+    tune = replace(cfg, steps=FINETUNE_STEPS, warmup=2, ckpt_every=FINETUNE_STEPS)  # both fine-tunes
+    tuned = train(tune, store, FINETUNE_SPEC, out / "finetune", init=out / "train")
     print("[libero] a generated LIBERO release (4 suites, HDF5) converted, then mixed with libero.yaml's no-op filter")
     libero = run_libero_demo(out, store, reports)
     print(f"      fine-tuning the pretrained run for {FINETUNE_STEPS} steps on LIBERO ({LIBERO_SPEC.name}, no-op "
           "anchors filtered)")
-    libero_run = train(replace(cfg, steps=FINETUNE_STEPS, warmup=2, ckpt_every=FINETUNE_STEPS), store, LIBERO_SPEC,
-                       out / "finetune-libero", init=out / "train")
+    libero_run = train(tune, store, LIBERO_SPEC, out / "finetune-libero", init=out / "train")
     libero["finetune"] = {"steps": libero_run.steps, "losses": libero_run.losses}
     report = {"store": str(store), "write_seconds": round(write_s, 3), "frames": frames, "validate": summary,
               "oxe": {k: oxe[k] for k in ("datasets", "episodes", "frames", "episodes_per_second")},

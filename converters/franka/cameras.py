@@ -22,7 +22,7 @@ import numpy as np
 from converters.franka.roles import is_image_type
 from lola_data.errors import LolaDataError
 
-GENERIC_WORDS = {"camera", "cameras", "cam", "image", "images", "image_raw", "raw", "compressed", "color", "rgb",
+GENERIC_WORDS = {"camera", "cameras", "cam", "image", "images", "raw", "compressed", "color", "rgb",
                  "rect", "img", "video", "usb", "realsense", "sensor", "sensors", "data", "stream", "frames"}
 ROLE_WORDS = {"wrist": {"wrist", "hand", "gripper", "eih", "inhand"}, "top": {"top", "overhead", "ceiling", "birdseye"}}
 PRIMARY_WORDS = {"right", "front", "main", "primary", "exterior", "external", "scene"}
