@@ -254,10 +254,13 @@ def _cache_build(args: argparse.Namespace) -> None:
     opt = CacheOptions(image_size=args.image_size, image_format=args.image_format, history_size=args.history_size,
                        history_format=args.history_format, resize=args.resize, jpeg_quality=args.jpeg_quality,
                        history_cameras=tuple(args.history_cameras) if args.history_cameras else None)
-    for name, m in build_store_cache(args.store, args.datasets, opt, force=args.force).items():
+    for name, m in build_store_cache(args.store, args.datasets, opt, force=args.force, verify=args.verify).items():
         total = sum(m["bytes"].values())
         print(f"ok  {name}: {m['frames']} frames, {len(m['cameras'])} cameras, {total / 2**20:.1f} MiB "
               f"({m['build_seconds']}s), resize {opt.resize}")
+        if m.get("repaired"):
+            print(f"ok  {name}: repaired episode {', '.join(map(str, m['repaired']))} in place "
+                  f"(every other piece verified by its CRC)")
         for key, n in m["non_finite"].items():
             if n:
                 print(f"lola-data: warning: {name}: {n} NaN/inf values in {key}; the stream masks them "
@@ -282,6 +285,8 @@ def _add_cache(sub) -> None:
                    help="comma-separated cameras that get a history rendition (default: all)")
     s.add_argument("--jpeg-quality", type=int_in(1, 100), default=90, metavar="Q", help="JPEG quality, 1..100")
     s.add_argument("--force", action="store_true", help="rebuild even when the cache is fresh")
+    s.add_argument("--verify", action="store_true",
+                   help="read every byte of a fresh cache against its CRCs and re-render only the damaged episodes")
     s.set_defaults(func=_cache_build)
 
 
@@ -343,7 +348,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("validate", help="check every invariant of every dataset in a store")
     s.add_argument("store", metavar="STORE", type=existing_dir, help="the store (a folder of datasets)")
-    s.add_argument("--deep", action="store_true", help="decode every frame of the sampling cache (default: a spread)")
+    s.add_argument("--deep", action="store_true",
+                   help="read every source file and every byte of the sampling cache against their CRCs and decode "
+                        "every cached frame (default: sizes, times, headers and a spread of frames)")
     s.set_defaults(func=_validate)
 
     s = sub.add_parser("demo", help="run the whole pipeline on generated data")

@@ -45,12 +45,6 @@ def _edit_stats(root):
     return path
 
 
-def _touch_video(root):
-    path = sorted((root / "videos").glob("*/*/*.mp4"))[0]
-    os.utime(path, ns=(path.stat().st_atime_ns, path.stat().st_mtime_ns + 1_000_000))
-    return path
-
-
 def _delete_video(root):
     path = sorted((root / "videos").glob("*/*/*.mp4"))[0]
     path.unlink()
@@ -66,7 +60,7 @@ def _same_size_same_time_info_edit(root):
     return path
 
 
-EDITS = [_rewrite_actions, _edit_stats, _touch_video, _delete_video, _same_size_same_time_info_edit]
+EDITS = [_rewrite_actions, _edit_stats, _delete_video, _same_size_same_time_info_edit]
 
 
 @pytest.mark.parametrize("edit", EDITS, ids=[e.__name__.strip("_") for e in EDITS])
@@ -79,6 +73,16 @@ def test_any_edit_to_a_source_file_makes_the_cache_stale_naming_the_file(cached,
     msg = str(err.value)
     assert "stale sampling cache" in msg and rel in msg and "lola-data cache build" in msg and "\n" not in msg
     assert cache_state(cached)[0] == "stale"
+
+
+def test_a_touched_video_with_the_same_bytes_is_served_and_remembered(cached):
+    path = sorted((cached / "videos").glob("*/*/*.mp4"))[0]
+    os.utime(path, ns=(path.stat().st_atime_ns, path.stat().st_mtime_ns + 1_000_000))
+    assert cache_state(cached) == ("fresh", None)
+    seen = json.loads((cached / "lola/cache/verified.json").read_text())["seen"]
+    st = path.stat()
+    assert seen == {path.relative_to(cached).as_posix(): [st.st_size, st.st_mtime_ns, st.st_ctime_ns]}
+    SampleCache(cached)
 
 
 def test_a_rebuild_after_an_edit_serves_the_new_values(cached):
@@ -127,7 +131,7 @@ def test_validate_reports_a_truncated_cache_file_and_cache_build_repairs_it(cach
 def test_a_frame_that_no_longer_decodes_is_found_by_the_quick_check(cached):
     _flip_jpeg_bytes(cached)
     assert cache_state(cached)[0] == "damaged"
-    with pytest.raises(StoreError, match="is damaged; run `lola-data cache build"):
+    with pytest.raises(StoreError, match="frame row 15 is damaged .*; run `lola-data cache build .* --verify`"):
         cache = SampleCache(cached)
         last = int(cache.episodes[-1].sum()) - 1
         cache.frames("primary", 224, np.array([last]), np.empty((1, 3, 224, 224), np.uint8))

@@ -1,9 +1,11 @@
-"""Damage to a sampling cache's own files: missing or resized files, broken JPEG offset tables,
-frames that no longer decode. Freshness (is the cache still what the dataset says?) is
-`freshness.py`; this is whether the cache's bytes are still what its build wrote.
+"""Damage to a sampling cache's own files: missing or resized files, broken headers and JPEG
+offset tables, frames that no longer decode, bytes that fail their CRCs. Freshness (is the cache
+still what the dataset says?) is `freshness.py`; this is whether the cache's bytes are still what
+its build wrote.
 
-The quick check reads every file's size and offset table and decodes a spread of frames per
-JPEG stream; `deep` decodes every frame.
+The quick check reads every file's size, .npy header and offset table and decodes a spread of
+frames per JPEG stream; `deep` decodes every frame and verifies every CRC (checksums.py), which
+reads the whole cache once.
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from lola_data.cache import freshness, layout
+from lola_data.cache import checksums, freshness, layout
 
 QUICK_DECODES = 16  # frames decoded per JPEG stream by the quick check, spread evenly
 
@@ -38,12 +40,12 @@ def _jpeg_damage(cache: Path, camera: str, size: int, frames: int, deep: bool) -
     return None
 
 
-def staleness(dataset_root: Path, manifest: dict) -> str | None:
+def staleness(dataset_root: Path, manifest: dict, *, deep: bool = False) -> str | None:
     """Why the cache no longer describes its dataset (another format version, a changed source
-    file), None while it does."""
+    file), None while it does. `deep` reads every source file (freshness.py)."""
     if manifest.get("version") != layout.VERSION:
         return f"cache version {manifest.get('version')} is not {layout.VERSION}"
-    change = freshness.first_change(manifest["sources"], freshness.identity(dataset_root))
+    change = freshness.verify(dataset_root, layout.cache_dir(dataset_root), manifest["sources"], deep=deep)
     return f"stale sampling cache: {change} since it was built" if change else None
 
 
@@ -65,6 +67,10 @@ def damage(dataset_root: Path, manifest: dict, *, deep: bool = False) -> list[st
                 for name, found in size_mismatches(cache, manifest)]
     if problems:
         return problems
+    problems = [f"{name}: its .npy header fails its CRC-32C check" for name, e in manifest["checksums"]["files"].items()
+                if "header" in e and checksums.header_crc(cache / name, e["header"][0]) != e["header"]]
+    if problems:
+        return problems
     frames = int(manifest["frames"])
     for camera, c in manifest["cameras"].items():
         for size, fmt in c["renditions"].items():
@@ -76,7 +82,31 @@ def damage(dataset_root: Path, manifest: dict, *, deep: bool = False) -> list[st
                     f"{layout.raw_path(cache, camera, int(size)).name}: shape {shape}"
             if problem:
                 problems.append(problem)
+    return problems or (_checksum_damage(cache, manifest) if deep else [])
+
+
+def _checksum_damage(cache: Path, manifest: dict) -> list[str]:
+    problems = checksums.structural_damage(cache, manifest)
+    if problems:
+        return problems
+    episodes = np.load(cache / "episodes.npy")
+    for name, idx in checksums.bad_pieces(cache, manifest).items():
+        eps = checksums.episodes_of({name: idx}, manifest, episodes)
+        where = f"episode {_few(eps)}"
+        if manifest["checksums"]["files"][name]["piece"] != checksums.EPISODE:
+            where = f"frame row {_few(idx)} ({where})"
+        problems.append(f"{name}: {where} fails its CRC-32C check")
     return problems
+
+
+def _few(values: np.ndarray) -> str:
+    shown = ", ".join(map(str, values[:5].tolist()))
+    return shown + (f" and {len(values) - 5} more" if len(values) > 5 else "")
+
+
+def repair_command(dataset_root: Path, manifest: dict) -> str:
+    """The `cache build` command that repairs only the damaged episodes (repair.py)."""
+    return layout.rebuild_command(dataset_root, manifest.get("options"), repair=True)
 
 
 def cache_state(dataset_root: Path, *, deep: bool = False) -> tuple[str, str | None]:
@@ -86,10 +116,10 @@ def cache_state(dataset_root: Path, *, deep: bool = False) -> tuple[str, str | N
         return "absent", None
     manifest = json.loads(path.read_text())
     rebuild = f"run `{layout.rebuild_command(dataset_root, manifest.get('options'))}`"
-    stale = staleness(dataset_root, manifest)
+    stale = staleness(dataset_root, manifest, deep=deep)
     if stale:
         return "stale", f"{stale}; {rebuild}"
     problems = damage(dataset_root, manifest, deep=deep)
     if problems:
-        return "damaged", f"damaged sampling cache: {'; '.join(problems[:3])}; {rebuild}"
+        return "damaged", f"damaged sampling cache: {'; '.join(problems[:3])}; run `{repair_command(dataset_root, manifest)}`"
     return "fresh", None

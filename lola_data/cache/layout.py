@@ -1,14 +1,18 @@
 """Where the sampling cache lives and how it is told apart from a stale one.
 
 `STORE/<name>/lola/cache/`:
-  manifest.json            what was built, how, from which files (cache/freshness.py), and
-                           the normalization stats of state and action as they were then
+  manifest.json            what was built, how, from which files (size, times, CRC-32C:
+                           cache/freshness.py), the normalization stats of state and action
+                           as they were then, and the CRCs of headers and small files
+  verified.json            source files verified by content under new times (freshness.py)
   episodes.npy             int64 [E, 2]: first global frame row and length of each episode
   state.npy, action.npy    float32 [F, D] (raw, unnormalized), F = frames of the dataset
   task_index.npy           int32 [F]
   action_commanded.npy     bool [F, Da], only for datasets with `action.commanded` (False: a held value)
   <camera>.<size>.u8.npy   uint8 [F, 3, size, size], channel-first, memory-mapped   (format "raw")
   <camera>.<size>.jpg      concatenated JPEGs + <camera>.<size>.jpg.idx.npy offsets [F + 1] (format "jpeg")
+  <file>.crc32c.npy        uint32 CRC-32C per piece of <file>: per frame of a frame file, per
+                           episode of a numeric array (cache/checksums.py)
 """
 
 from __future__ import annotations
@@ -20,7 +24,7 @@ from lola_data.store import layout as store_layout
 
 CACHE_DIR = f"{store_layout.SIDECAR_DIR}/cache"
 MANIFEST = "manifest.json"
-VERSION = 3  # bumped whenever the files or manifest change
+VERSION = 4  # bumped whenever the files or manifest change
 FORMATS = ("raw", "jpeg")
 COMMANDED_KEY = "action.commanded"
 COMMANDED_FILE = "action_commanded.npy"
@@ -69,9 +73,11 @@ def camera_name(feature_key: str) -> str:
     return feature_key[len(prefix):] if feature_key.startswith(prefix) else feature_key
 
 
-def rebuild_command(dataset_root: Path, options: dict | None = None) -> str:
-    """The `cache build` command that rebuilds this dataset's cache with the options it had."""
-    parts = ["lola-data cache build", str(dataset_root.parent), "--datasets", dataset_root.name, "--force"]
+def rebuild_command(dataset_root: Path, options: dict | None = None, *, repair: bool = False) -> str:
+    """The `cache build` command that rebuilds this dataset's cache with the options it had
+    (`repair`: that re-renders only its damaged episodes)."""
+    parts = ["lola-data cache build", str(dataset_root.parent), "--datasets", dataset_root.name,
+             "--verify" if repair else "--force"]
     default = CacheOptions().to_json()
     for key, value in (options or {}).items():
         if key in default and value != default[key]:

@@ -80,6 +80,7 @@ class Assembler:
 
     def _fill(self, o: dict, b: int, src: DatasetSource, episode: int, t: int) -> str:
         s, cache = self.sample, src.cache
+        cache.verify_episode(episode)  # its state, action and task rows against their CRCs, once
         first, length = (int(x) for x in src.episodes[episode])
         row = first + t
         for v, cam in enumerate(src.slots):
