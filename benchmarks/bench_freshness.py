@@ -41,6 +41,9 @@ from lola_data.cache import SampleCache, build_cache, freshness, layout  # noqa:
 from lola_data.stream.bench_stores import DATASET, BenchStore, write_store  # noqa: E402
 
 
+ROUNDS = 7
+
+
 def _rate(fn, data, rounds: int = 3) -> float:
     fn(data[: 1 << 20])
     best = min(_timed(fn, data) for _ in range(rounds))
@@ -138,17 +141,18 @@ def per_sample(root: Path, samples: int) -> dict:
     bufs = {"image": np.empty((1, 3, 224, 224), np.uint8), "history": np.empty((25, 3, 112, 112), np.uint8)}
     _sample_reads(on, rows, eps, bufs)  # warm the page cache: both sides read from memory
     times: dict[str, list[float]] = {"verified": [], "unverified": []}
-    for _ in range(5):
+    for _ in range(ROUNDS):
         for name, cache in (("unverified", off), ("verified", on)):
             cache._verified.clear()  # each round pays its episodes' numeric check again
             times[name].append(_timed(_sample_reads, cache, rows, eps, bufs) / samples)
-    med = {k: sorted(v)[2] for k, v in times.items()}
+    med = {k: sorted(v)[ROUNDS // 2] for k, v in times.items()}
     jpeg = float(np.diff(np.load(layout.jpeg_paths(on.dir, on.cameras[0], 224)[1])).mean())
     return {"samples": samples, "verified_us_per_sample": round(med["verified"] * 1e6, 1),
             "unverified_us_per_sample": round(med["unverified"] * 1e6, 1),
             "verification_us_per_sample": round((med["verified"] - med["unverified"]) * 1e6, 1),
             "overhead_fraction": round(med["verified"] / med["unverified"] - 1, 4),
-            "jpeg_bytes_per_frame": round(jpeg), "rounds": 5, "statistic": "median"}
+            "jpeg_bytes_per_frame": round(jpeg), "statistic": f"median of {ROUNDS} alternating rounds",
+            "rounds_us_per_sample": {k: [round(t * 1e6, 1) for t in v] for k, v in times.items()}}
 
 
 def repair_vs_build(root: Path) -> dict:

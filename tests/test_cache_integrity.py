@@ -5,17 +5,14 @@ damaged episode."""
 from __future__ import annotations
 
 import json
-import os
-import shutil
 import subprocess
 from pathlib import Path
 
-import cv2
+import crc32c
 import numpy as np
-import pyarrow as pa
-import pyarrow.parquet as pq
 import pytest
 
+from cache_damage import invert, invert_history_row, invert_jpeg_frame, swap_two_action_rows
 from lola_data.cache import SampleCache, build_store_cache
 from lola_data.cache.check import cache_state
 from lola_data.cli import main
@@ -50,59 +47,20 @@ def _last_error(capsys) -> str:
     return err.strip().splitlines()[-1]
 
 
-def _invert(path: Path, offset: int, n: int = 16) -> None:
-    with open(path, "r+b") as fh:
-        fh.seek(offset)
-        data = fh.read(n)
-        fh.seek(offset)
-        fh.write(bytes(b ^ 0xFF for b in data))
-
-
 def _row(episode: int, frame: int) -> int:
     return sum(LENGTHS[:episode]) + frame
 
 
 def _invert_history_row(store: Path, row: int) -> Path:
-    path = _cache(store) / "primary.112.u8.npy"
-    data_offset = np.load(path, mmap_mode="r").offset
-    _invert(path, data_offset + row * 3 * 112 * 112 + 5000)
-    return path
+    return invert_history_row(_cache(store), row)
 
 
 def _invert_jpeg_frame(store: Path, row: int) -> Path:
-    """16 bytes inside one frame's entropy-coded data: the frame still decodes, to other pixels."""
-    blob = _cache(store) / "primary.224.jpg"
-    offsets = np.load(str(blob) + ".idx.npy")
-    start, end = int(offsets[row]), int(offsets[row + 1])
-    _invert(blob, end - 40)
-    buf = np.frombuffer(blob.read_bytes()[start:end], np.uint8)
-    img = cv2.imdecode(buf, cv2.IMREAD_COLOR_RGB)
-    assert img is not None and img.shape == (224, 224, 3)  # the damage a decode cannot see
-    return blob
+    return invert_jpeg_frame(_cache(store), row)
 
 
 def _swap_two_action_rows(store: Path) -> Path:
-    """Two frames' actions swapped, written as the store writes (snappy, a row group per episode):
-    the same size, and the modification time put back."""
-    path = sorted((store / NAME / "data").glob("*/*.parquet"))[0]
-    before = path.stat()
-    pf = pq.ParquetFile(path)
-    groups = [pf.read_row_group(g) for g in range(pf.num_row_groups)]
-    actions = groups[0].column("action").to_pylist()
-    actions[2], actions[5] = actions[5], actions[2]
-    i = groups[0].schema.get_field_index("action")
-    groups[0] = groups[0].set_column(i, groups[0].schema.field(i), pa.array(actions, groups[0].schema.field(i).type))
-    tmp = path.with_name("edited.tmp")
-    with pq.ParquetWriter(tmp, pf.schema_arrow, compression="snappy") as w:
-        for t in groups:
-            w.write_table(t, row_group_size=t.num_rows)
-    assert tmp.stat().st_size == before.st_size and tmp.read_bytes() != path.read_bytes()
-    with open(path, "r+b") as fh:  # in place, as an editor that keeps the inode does
-        fh.write(tmp.read_bytes())
-    tmp.unlink()
-    os.utime(path, ns=(before.st_atime_ns, before.st_mtime_ns))
-    assert path.stat().st_size == before.st_size and path.stat().st_mtime_ns == before.st_mtime_ns
-    return path
+    return swap_two_action_rows(sorted((store / NAME / "data").glob("*/*.parquet"))[0])
 
 
 def test_a_plain_copy_of_a_store_is_served_without_a_rebuild(store, tmp_path, capsys):
@@ -141,7 +99,7 @@ def test_validate_deep_reads_every_source_even_where_size_and_times_vouch_for_it
     # A memo vouching for the edited file's new times (as one written on a file system whose
     # ctime does not move would): the cheap look trusts it, the deep one reads the bytes.
     memo, st = _cache(store) / "verified.json", path.stat()
-    key = int(__import__("crc32c").crc32c((_cache(store) / "manifest.json").read_bytes()))
+    key = crc32c.crc32c((_cache(store) / "manifest.json").read_bytes())
     memo.write_text(json.dumps({"manifest_crc32c": key,
                                 "seen": {path.relative_to(store / NAME).as_posix(): [st.st_size, st.st_mtime_ns, st.st_ctime_ns]}}))
     assert cache_state(store / NAME)[0] == "fresh"
@@ -175,7 +133,7 @@ def test_16_inverted_bytes_in_the_cache_are_reported_by_validate_deep_and_refuse
 def test_inverted_bytes_in_an_episodes_numeric_rows_are_refused_by_the_stream(store, capsys):
     path = _cache(store) / "action.npy"
     arr = np.load(path, mmap_mode="r")
-    _invert(path, arr.offset + _row(2, 3) * arr.shape[1] * 4, 4)  # one float of episode 2's actions
+    invert(path, arr.offset + _row(2, 3) * arr.shape[1] * 4, 4)  # one float of episode 2's actions
     del arr
     assert _mix(store) == 1
     assert "action.npy: the row range of episode 2 is damaged" in _last_error(capsys)
@@ -190,7 +148,7 @@ def test_cache_build_verify_repairs_only_the_damaged_episode(store, capsys):
     _invert_history_row(store, _row(1, 2))
     _invert_jpeg_frame(store, _row(1, 9))
     state = np.load(cache / "state.npy", mmap_mode="r")
-    _invert(cache / "state.npy", state.offset + _row(1, 0) * state.shape[1] * 4, 8)
+    invert(cache / "state.npy", state.offset + _row(1, 0) * state.shape[1] * 4, 8)
     del state
 
     assert main(["cache", "build", str(store)]) == 0  # without --verify: sizes and headers, no full read
@@ -205,7 +163,7 @@ def test_cache_build_verify_repairs_only_the_damaged_episode(store, capsys):
 
 def test_damage_outside_the_checksummed_pieces_rebuilds_the_whole_cache(store, capsys):
     cache = _cache(store)
-    _invert(cache / "primary.112.u8.npy", 20, 2)  # inside the .npy header
+    invert(cache / "primary.112.u8.npy", 20, 2)  # inside the .npy header
     with pytest.raises(StoreError, match="primary.112.u8.npy: its .npy header is damaged"):
         SampleCache(store / NAME)
     assert main(["cache", "build", str(store), "--verify"]) == 0

@@ -22,6 +22,7 @@ import pytest
 from lola_data.cache import build_store_cache
 from lola_data.cli import main
 from lola_data.store import DatasetWriter, episode_key, validate_dataset
+from cache_damage import invert_history_row, invert_jpeg_frame, swap_two_action_rows
 from stream_helpers import indexed_episode, indexed_features, spec_text, write_indexed
 
 
@@ -103,6 +104,21 @@ def truncated_cache_jpeg(store, work):
     with open(blob, "r+b") as fh:
         fh.truncate(blob.stat().st_size - 64)
     return _mix(store, _spec(work))
+
+
+def same_size_edit_mtime_restored(store, work):
+    swap_two_action_rows(_data_file(store))
+    return _mix(store, _spec(work))
+
+
+def inverted_bytes_in_cached_history(store, work):
+    invert_history_row(store / "arm/lola/cache", 24)
+    return ["validate", str(store), "--deep"]
+
+
+def inverted_bytes_in_cached_jpeg(store, work):
+    invert_jpeg_frame(store / "arm/lola/cache", 3)
+    return ["validate", str(store), "--deep"]
 
 
 def stale_cache_after_a_seal(store, work):
@@ -213,6 +229,12 @@ CASES = [
     Case("non-monotonic timestamps", non_monotonic_timestamps, "error", "timestamp"),
     Case("truncated cache JPEG", truncated_cache_jpeg, "error", "primary.224.jpg"),
     Case("stale cache after a seal", stale_cache_after_a_seal, "error", "stale sampling cache"),
+    Case("same-size data edit, mtime put back", same_size_edit_mtime_restored, "error",
+         "data/chunk-000/file-000.parquet changed (same size, other content)"),
+    Case("16 inverted bytes in a cached history array", inverted_bytes_in_cached_history, "error",
+         "primary.112.u8.npy: frame row 24 (episode 1) fails its CRC-32C check"),
+    Case("16 inverted bytes in a cached JPEG that still decodes", inverted_bytes_in_cached_jpeg, "error",
+         "primary.224.jpg: frame row 3 (episode 0) fails its CRC-32C check"),
     Case("renamed camera", renamed_camera, "error", "dataset 'arm' has no camera 'gripper_cam'"),
     Case("spec dataset typo", spec_dataset_typo, "error", "did you mean 'duo'?"),
     Case("spec view typo", spec_view_typo, "error", "view slot 'wristt' is filled by no dataset"),

@@ -23,6 +23,7 @@ straddle blocks; the per-piece tables cost 4 bytes per frame and file, about 0.1
 
 from __future__ import annotations
 
+import mmap
 import os
 from pathlib import Path
 
@@ -118,11 +119,17 @@ def bad_pieces(cache: Path, manifest: dict) -> dict[str, np.ndarray]:
     for name, entry in manifest["checksums"]["files"].items():
         if entry["piece"] == FILE:
             continue
-        table = np.load(cache / entry["table"])
+        table = np.load(cache / entry["table"]).tolist()
         starts, ends = ranges(cache, name, entry, episodes, frames)
-        data = np.memmap(cache / name, np.uint8, "r") if os.path.getsize(cache / name) else np.zeros(0, np.uint8)
-        bad = [i for i, (s, e) in enumerate(zip(starts.tolist(), ends.tolist())) if crc(data[s:e]) != table[i]]
-        del data
+        with open(cache / name, "rb") as fh:
+            if os.fstat(fh.fileno()).st_size == 0:
+                continue
+            with mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ) as m:
+                m.madvise(mmap.MADV_SEQUENTIAL)
+                view = memoryview(m)  # slices of a memoryview copy nothing
+                bad = [i for i, (s, e) in enumerate(zip(starts.tolist(), ends.tolist()))
+                       if crc32c.crc32c(view[s:e]) != table[i]]
+                view.release()
         if bad:
             out[name] = np.array(bad, np.int64)
     return out
