@@ -14,8 +14,10 @@ Five measurements, one process, one core each:
 4. per-sample cost of verification on the stream's read path (`SampleCache`): the paper's
    sample (3 current views as 224 JPEG, a 25-frame 112 raw history, state and actions) on the
    realistic benchmark store, with and without CRC checks, the same rows in the same order,
-   alternating rounds so the machine's load hits both alike;
-5. repair of one damaged episode (`cache build --verify`) against a full build of the same cache.
+   alternating rounds so the machine's load hits both alike; CPU time (what a loader core pays)
+   and wall time, the same clocks on both sides;
+5. repair of one damaged episode (`cache build --verify`) against a full build of the same cache,
+   and the CRC read of every piece alone (GB/s).
 
 The JSON records the machine's load average before and after (the machine is shared).
 """
@@ -37,7 +39,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from lola_data.cache import SampleCache, build_cache, freshness, layout  # noqa: E402
+from lola_data.cache import SampleCache, build_cache, checksums, freshness, layout  # noqa: E402
 from lola_data.stream.bench_stores import DATASET, BenchStore, write_store  # noqa: E402
 
 
@@ -140,19 +142,26 @@ def per_sample(root: Path, samples: int) -> dict:
     eps = np.searchsorted(ends, rows, side="right")
     bufs = {"image": np.empty((1, 3, 224, 224), np.uint8), "history": np.empty((25, 3, 112, 112), np.uint8)}
     _sample_reads(on, rows, eps, bufs)  # warm the page cache: both sides read from memory
-    times: dict[str, list[float]] = {"verified": [], "unverified": []}
+    cpu: dict[str, list[float]] = {"verified": [], "unverified": []}
+    wall: dict[str, list[float]] = {"verified": [], "unverified": []}
     for _ in range(ROUNDS):
         for name, cache in (("unverified", off), ("verified", on)):
             cache._verified.clear()  # each round pays its episodes' numeric check again
-            times[name].append(_timed(_sample_reads, cache, rows, eps, bufs) / samples)
-    med = {k: sorted(v)[ROUNDS // 2] for k, v in times.items()}
+            c0, w0 = time.process_time(), time.perf_counter()
+            _sample_reads(cache, rows, eps, bufs)
+            cpu[name].append((time.process_time() - c0) / samples)
+            wall[name].append((time.perf_counter() - w0) / samples)
     jpeg = float(np.diff(np.load(layout.jpeg_paths(on.dir, on.cameras[0], 224)[1])).mean())
-    return {"samples": samples, "verified_us_per_sample": round(med["verified"] * 1e6, 1),
-            "unverified_us_per_sample": round(med["unverified"] * 1e6, 1),
-            "verification_us_per_sample": round((med["verified"] - med["unverified"]) * 1e6, 1),
-            "overhead_fraction": round(med["verified"] / med["unverified"] - 1, 4),
-            "jpeg_bytes_per_frame": round(jpeg), "statistic": f"median of {ROUNDS} alternating rounds",
-            "rounds_us_per_sample": {k: [round(t * 1e6, 1) for t in v] for k, v in times.items()}}
+    out = {"samples": samples, "jpeg_bytes_per_frame": round(jpeg),
+           "statistic": f"median of {ROUNDS} alternating rounds, page cache warm"}
+    for clock, times in (("cpu", cpu), ("wall", wall)):
+        med = {k: sorted(v)[ROUNDS // 2] for k, v in times.items()}
+        out[clock] = {"verified_us_per_sample": round(med["verified"] * 1e6, 1),
+                      "unverified_us_per_sample": round(med["unverified"] * 1e6, 1),
+                      "verification_us_per_sample": round((med["verified"] - med["unverified"]) * 1e6, 1),
+                      "overhead_fraction": round(med["verified"] / med["unverified"] - 1, 4),
+                      "rounds_us_per_sample": {k: [round(t * 1e6, 1) for t in v] for k, v in times.items()}}
+    return out
 
 
 def repair_vs_build(root: Path) -> dict:
@@ -171,11 +180,13 @@ def repair_vs_build(root: Path) -> dict:
     repair = time.perf_counter() - t0
     assert manifest.get("repaired") == [len(episodes) // 2], manifest.get("repaired")
     verify_only = _timed(build_cache, root, None, progress=False, verify=True)
+    crc_only = min(_timed(checksums.bad_pieces, cache, manifest) for _ in range(3))
     size = sum(manifest["bytes"].values())
     return {"episodes": len(episodes), "frames": int(manifest["frames"]), "cache_bytes": size,
             "full_build_s": round(full, 3), "repair_one_episode_s": round(repair, 3),
-            "verify_whole_cache_s": round(verify_only, 3),
-            "verify_gb_per_s": round(size / verify_only / 1e9, 2), "repair_over_build": round(repair / full, 4)}
+            "repair_over_build": round(repair / full, 4),
+            "cache_build_verify_nothing_damaged_s": round(verify_only, 3),
+            "every_piece_crc_s": round(crc_only, 3), "every_piece_crc_gb_per_s": round(size / crc_only / 1e9, 2)}
 
 
 def main() -> None:

@@ -45,14 +45,16 @@ SOURCES = ("meta/*.json", "meta/*.parquet", "meta/episodes/*/*.parquet", "data/*
            "videos/*/*/*.mp4", store_layout.SOURCE_PATH)
 ALWAYS_READ = (store_layout.INFO_PATH, store_layout.STATS_PATH, store_layout.TASKS_PATH, store_layout.SOURCE_PATH)
 MEMO = "verified.json"
+_MAP_FROM = 1 << 20
 
 
 def digest(path: Path | str) -> int:
-    """CRC-32C of a whole file, through a read-only map: no copy into Python (1.5-2x the rate
-    of reading into buffers, measured), read ahead sequentially."""
+    """CRC-32C of a whole file. Large files through a read-only map: no copy into Python (1.5-2x
+    the rate of reading into buffers, measured), read ahead sequentially; small ones by one read,
+    cheaper than setting up a map."""
     with open(path, "rb") as fh:
-        if os.fstat(fh.fileno()).st_size == 0:
-            return 0
+        if os.fstat(fh.fileno()).st_size < _MAP_FROM:
+            return crc32c.crc32c(fh.read())
         with mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ) as m:
             m.madvise(mmap.MADV_SEQUENTIAL)
             return crc32c.crc32c(m)
