@@ -349,8 +349,8 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("validate", help="check every invariant of every dataset in a store")
     s.add_argument("store", metavar="STORE", type=existing_dir, help="the store (a folder of datasets)")
     s.add_argument("--deep", action="store_true",
-                   help="read every source file and every byte of the sampling cache against their CRCs and decode "
-                        "every cached frame (default: sizes, times, headers and a spread of frames)")
+                   help="read every source file and every byte of the sampling cache against their CRCs "
+                        "(default: sizes, times, headers and a spread of decoded frames)")
     s.set_defaults(func=_validate)
 
     s = sub.add_parser("demo", help="run the whole pipeline on generated data")

@@ -4,8 +4,10 @@ still what the dataset says?) is `freshness.py`; this is whether the cache's byt
 its build wrote.
 
 The quick check reads every file's size, .npy header and offset table and decodes a spread of
-frames per JPEG stream; `deep` decodes every frame and verifies every CRC (checksums.py), which
-reads the whole cache once.
+frames per JPEG stream; `deep` adds every CRC (checksums.py), which reads the whole cache once.
+Deep does not decode every frame: bytes that match the CRC the build recorded are the bytes the
+build encoded from pixels, and decode as they did then. Decoding all would cost about 0.3 ms per
+224 frame, 10+ CPU-hours at the paper's scale, to learn nothing the CRC does not say.
 """
 
 from __future__ import annotations
@@ -22,14 +24,14 @@ from lola_data.cache import checksums, freshness, layout
 QUICK_DECODES = 16  # frames decoded per JPEG stream by the quick check, spread evenly
 
 
-def _jpeg_damage(cache: Path, camera: str, size: int, frames: int, deep: bool) -> str | None:
+def _jpeg_damage(cache: Path, camera: str, size: int, frames: int) -> str | None:
     blob, idx = layout.jpeg_paths(cache, camera, size)
     offsets = np.load(idx)
     if offsets.shape != (frames + 1,) or offsets[0] != 0 or np.any(np.diff(offsets) <= 0):
         return f"{idx.name}: the offset table does not describe {frames} frames"
     if offsets[-1] != os.path.getsize(blob):
         return f"{blob.name}: {os.path.getsize(blob)} bytes, its offset table says {int(offsets[-1])}"
-    rows = np.arange(frames) if deep else np.unique(np.linspace(0, frames - 1, QUICK_DECODES).astype(np.int64))
+    rows = np.unique(np.linspace(0, frames - 1, QUICK_DECODES).astype(np.int64))
     with open(blob, "rb") as fh:
         for row in rows:
             fh.seek(int(offsets[row]))
@@ -75,7 +77,7 @@ def damage(dataset_root: Path, manifest: dict, *, deep: bool = False) -> list[st
     for camera, c in manifest["cameras"].items():
         for size, fmt in c["renditions"].items():
             if fmt == "jpeg":
-                problem = _jpeg_damage(cache, camera, int(size), frames, deep)
+                problem = _jpeg_damage(cache, camera, int(size), frames)
             else:
                 shape = np.load(layout.raw_path(cache, camera, int(size)), mmap_mode="r").shape
                 problem = None if shape == (frames, 3, int(size), int(size)) else \

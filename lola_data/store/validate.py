@@ -1,5 +1,6 @@
 """`lola-data validate`: check every invariant of the LeRobot v3.0 datasets in a store and name
-the first violation (file, episode, feature). Read-only.
+the first violation (file, episode, feature). Read-only, except the sampling cache's memo of source
+files verified by content under new times (lola_data/cache/freshness.py).
 """
 
 from __future__ import annotations
@@ -186,7 +187,8 @@ def _check_cache(root: Path, deep: bool) -> str:
 def validate_dataset(root: Path, *, deep: bool = False) -> dict:
     """Raise ValidationError naming the first violated invariant; return a small summary.
 
-    The sampling cache, where there is one, must be fresh and undamaged (`deep` decodes every frame)."""
+    The sampling cache, where there is one, must be fresh and undamaged (`deep`: every source file
+    read against its CRC, every byte of the cache against its checksums; lola_data/cache/check.py)."""
     try:
         info, features = _check_info(root)
         tasks = md.read_tasks(root)
