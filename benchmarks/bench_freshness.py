@@ -47,15 +47,23 @@ ROUNDS = 7
 
 
 def _rate(fn, data, rounds: int = 3) -> float:
+    """GB/s of one core: CPU time, so that other jobs on the shared machine do not count."""
     fn(data[: 1 << 20])
-    best = min(_timed(fn, data) for _ in range(rounds))
+    best = min(_timed(fn, data, clock=time.process_time) for _ in range(rounds))
     return len(data) / best / 1e9
 
 
-def _timed(fn, *args, **kwargs) -> float:
-    t0 = time.perf_counter()
+def _timed(fn, *args, clock=time.perf_counter, **kwargs) -> float:
+    t0 = clock()
     fn(*args, **kwargs)
-    return time.perf_counter() - t0
+    return clock() - t0
+
+
+def _both(fn, *args, **kwargs) -> dict:
+    """Wall and CPU seconds of one call (CPU sums the build's threads)."""
+    c0, w0 = time.process_time(), time.perf_counter()
+    fn(*args, **kwargs)
+    return {"wall_s": round(time.perf_counter() - w0, 3), "cpu_s": round(time.process_time() - c0, 3)}
 
 
 def digests(out: Path) -> dict:
@@ -66,7 +74,8 @@ def digests(out: Path) -> dict:
     path = out / "digest.bin"
     path.write_bytes(data)
     freshness.digest(path)  # warm
-    rates["freshness.digest, warm file"] = len(data) / min(_timed(freshness.digest, path) for _ in range(3)) / 1e9
+    rates["freshness.digest, warm file"] = len(data) / min(_timed(freshness.digest, path, clock=time.process_time)
+                                                           for _ in range(3)) / 1e9
     path.unlink()
     return {k: round(v, 2) for k, v in rates.items()}
 
@@ -165,7 +174,7 @@ def per_sample(root: Path, samples: int) -> dict:
 
 
 def repair_vs_build(root: Path) -> dict:
-    full = _timed(build_cache, root, None, progress=False, force=True)
+    full = _both(build_cache, root, None, progress=False, force=True)
     cache = layout.cache_dir(root)
     raw = layout.raw_path(cache, SampleCache(root).cameras[0], 112)
     offset = np.load(raw, mmap_mode="r").offset
@@ -175,18 +184,19 @@ def repair_vs_build(root: Path) -> dict:
         data = fh.read(16)
         fh.seek(-16, os.SEEK_CUR)
         fh.write(bytes(b ^ 0xFF for b in data))
-    t0 = time.perf_counter()
-    manifest = build_cache(root, progress=False, verify=True)
-    repair = time.perf_counter() - t0
-    assert manifest.get("repaired") == [len(episodes) // 2], manifest.get("repaired")
-    verify_only = _timed(build_cache, root, None, progress=False, verify=True)
-    crc_only = min(_timed(checksums.bad_pieces, cache, manifest) for _ in range(3))
+    repaired: list = []
+    repair = _both(lambda: repaired.extend(build_cache(root, progress=False, verify=True).get("repaired", [])))
+    assert repaired == [len(episodes) // 2], repaired
+    verify_only = _both(build_cache, root, None, progress=False, verify=True)
+    manifest = json.loads((cache / layout.MANIFEST).read_text())
+    crc_cpu = min(_timed(checksums.bad_pieces, cache, manifest, clock=time.process_time) for _ in range(3))
     size = sum(manifest["bytes"].values())
     return {"episodes": len(episodes), "frames": int(manifest["frames"]), "cache_bytes": size,
-            "full_build_s": round(full, 3), "repair_one_episode_s": round(repair, 3),
-            "repair_over_build": round(repair / full, 4),
-            "cache_build_verify_nothing_damaged_s": round(verify_only, 3),
-            "every_piece_crc_s": round(crc_only, 3), "every_piece_crc_gb_per_s": round(size / crc_only / 1e9, 2)}
+            "full_build": full, "repair_one_episode": repair,
+            "repair_over_build_cpu": round(repair["cpu_s"] / full["cpu_s"], 4),
+            "repair_over_build_wall": round(repair["wall_s"] / full["wall_s"], 4),
+            "cache_build_verify_nothing_damaged": verify_only,
+            "every_piece_crc_cpu_s": round(crc_cpu, 3), "every_piece_crc_gb_per_cpu_s": round(size / crc_cpu / 1e9, 2)}
 
 
 def main() -> None:
@@ -195,7 +205,7 @@ def main() -> None:
     ap.add_argument("--samples", type=int, default=400)
     ap.add_argument("--episodes", type=int, default=12)
     ap.add_argument("--out", default="build/freshness")
-    ap.add_argument("--json", default="benchmarks/results/freshness.json")
+    ap.add_argument("--json", default="benchmarks/results/freshness.json")  # run2: the same command, --json ...-run2.json
     args = ap.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

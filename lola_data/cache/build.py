@@ -5,12 +5,15 @@ to each of the camera's renditions under one resize policy, and appended; numeri
 flat arrays. The cache is built in a temporary folder and renamed into place under the
 dataset's seal lock, so readers see the old cache or the new one, and a seal never runs
 while a cache describing the previous snapshot is being installed.
+
+Every source file is digested first (freshness.py) and every piece written gets its CRC as it
+is written (checksums.py). A cache that is fresh and intact is kept; with `verify` its damaged
+episodes are repaired in place (repair.py) instead of rebuilding it all.
 """
 
 from __future__ import annotations
 
 import json
-import os
 import shutil
 import sys
 import time

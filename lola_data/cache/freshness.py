@@ -18,12 +18,12 @@ so the next open is one `stat` per file again. The memo is a convenience: where 
 written (a read-only store) each open verifies again and says so.
 
 Digest: CRC-32C (the `crc32c` package, hardware instructions, already a dependency for TFRecord
-framing), 6-15 GB/s on one core (benchmarks/bench_freshness.py), so verifying by content runs at
-disk speed. Rejected: blake2b or SHA-256 from hashlib, 0.2-0.8 GB/s, 20-40x slower: at the
-paper's scale that turns a copied store's one-time check from disk-bound minutes into CPU-hours,
-and their resistance to forged collisions buys nothing against accidental edits and bit rot, which
-a 32-bit CRC misses with probability 2^-32 per changed file. CRC-32C is also the checksum GCS
-stores for every object and one S3 computes on upload.
+framing), several GB/s per core (benchmarks/results/freshness*.json), so verifying by content runs
+at disk speed. Rejected: blake2b or SHA-256 from hashlib, 5-10x slower on the same core in the same
+runs: at the paper's scale that turns a copied store's one-time check from disk-bound minutes into
+CPU-hours, and their resistance to forged collisions buys nothing against accidental edits and bit
+rot, which a 32-bit CRC misses with probability 2^-32 per changed file. CRC-32C is also the
+checksum GCS stores for every object and one S3 computes on upload.
 """
 
 from __future__ import annotations
