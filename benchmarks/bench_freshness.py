@@ -3,6 +3,9 @@
     .venv/bin/python benchmarks/bench_freshness.py [--files 500 5000] [--samples 400]
         [--out build/freshness] [--json benchmarks/results/freshness.json]
 
+benchmarks/results/freshness.json and freshness-run2.json are two runs of this command with the
+defaults (the second with `--json benchmarks/results/freshness-run2.json`).
+
 Five measurements, one process, one core each:
 1. digests: GB/s of CRC-32C (what the cache uses) against blake2b, SHA-256 and zlib's CRC-32 on
    the same 256 MiB buffer, and of `freshness.digest` on a warm 256 MiB file;
@@ -205,7 +208,7 @@ def main() -> None:
     ap.add_argument("--samples", type=int, default=400)
     ap.add_argument("--episodes", type=int, default=12)
     ap.add_argument("--out", default="build/freshness")
-    ap.add_argument("--json", default="benchmarks/results/freshness.json")  # run2: the same command, --json ...-run2.json
+    ap.add_argument("--json", default="benchmarks/results/freshness.json")
     args = ap.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -163,6 +163,8 @@ def run(out: Path, length: int = 40, seed: int = 0, samples: int = 2048, train_s
     caches = build_store_cache(store)
     for name, m in caches.items():
         print(f"      {name}: {sum(m['bytes'].values()) / 2**20:.1f} MiB in {m['build_seconds']}s")
+    validate_store(store, deep=True)
+    print("      validate --deep: every source file and every cached frame match their CRC-32C")
     print(f"[8/9] mixing {samples} samples with {DEMO_SPEC.name}, assembled exactly as training would")
     opt = MixOptions(samples=samples, report=reports / "mix.json", dump_index=reports / "mix-index.parquet",
                      preview=reports / "mix-preview.png")
