@@ -8,7 +8,7 @@ What is read is verified (checksums.py): every frame copied from a raw array and
 before it is decoded against its CRC, and each episode's numeric rows once per process
 (`verify_episode`, the assembler calls it per sample); opening checks every .npy header and
 `episodes.npy`. A mismatch is a one-line error naming the file, the row and the repair command.
-Cost: a CRC-32C of the bytes read, about 6% of a sample's CPU (docs/reliability.md).
+Cost: a CRC-32C of the bytes read, about 8% of a sample's CPU (docs/reliability.md).
 """
 
 from __future__ import annotations

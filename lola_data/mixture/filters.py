@@ -180,6 +180,8 @@ def filter_mixture(mixture) -> list[FilterResult | None]:
             out.append(None)
             continue
         cache = SampleCache(mixture.store / m.store_name)
+        for e in range(len(cache.episodes)):  # the filters read every row: each against its CRC first
+            cache.verify_episode(e)
         out.append(apply_filters(filters, np.asarray(cache.episodes), cache.state, cache.action, m.entry.name,
                                  mixture.spec.path))
         cache.close()
