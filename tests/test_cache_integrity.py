@@ -11,6 +11,7 @@ from pathlib import Path
 import crc32c
 import numpy as np
 import pytest
+import yaml
 
 from cache_damage import invert, invert_history_row, invert_jpeg_frame, swap_two_action_rows
 from lola_data.cache import SampleCache, build_store_cache
@@ -168,3 +169,19 @@ def test_damage_outside_the_checksummed_pieces_rebuilds_the_whole_cache(store, c
         SampleCache(store / NAME)
     assert main(["cache", "build", str(store), "--verify"]) == 0
     assert main(["validate", str(store), "--deep"]) == 0
+
+
+def test_frame_filters_refuse_damaged_numeric_rows_before_judging_frames(store, tmp_path, capsys):
+    spec = tmp_path / "filtered.yaml"
+    spec.write_text(yaml.safe_dump({
+        "name": "filtered", "seed": 1, "batch_size": 6,
+        "sample": {"views": ["primary"], "history": {"frames": 2, "spacing": {"frames": 1}}, "action_horizon": 4,
+                   "state_width": 4, "action_width": 4},
+        "datasets": [{"name": NAME, "weight": 1, "filters": [{"type": "noop", "threshold": 1e-4}]}]}))
+    argv = ["mix", "--spec", str(spec), "--store", str(store), "--samples", "12", "--index-only"]
+    assert main(argv) == 0
+    state = np.load(_cache(store) / "state.npy", mmap_mode="r")
+    invert(_cache(store) / "state.npy", state.offset + _row(2, 1) * state.shape[1] * 4, 4)
+    del state
+    assert main(argv) == 1  # --index-only: no sample is assembled, only the filters read the rows
+    assert "state.npy: the row range of episode 2 is damaged" in _last_error(capsys)
