@@ -167,7 +167,10 @@ def test_damage_outside_the_checksummed_pieces_rebuilds_the_whole_cache(store, c
     invert(cache / "primary.112.u8.npy", 20, 2)  # inside the .npy header
     with pytest.raises(StoreError, match="primary.112.u8.npy: its .npy header is damaged"):
         SampleCache(store / NAME)
+    capsys.readouterr()
     assert main(["cache", "build", str(store), "--verify"]) == 0
+    assert "primary.112.u8.npy: its .npy header fails its CRC-32C check; rebuilding the whole cache" in \
+        capsys.readouterr().err
     assert main(["validate", str(store), "--deep"]) == 0
 
 
