@@ -29,6 +29,7 @@ from pathlib import Path
 
 import crc32c
 import numpy as np
+from tqdm import tqdm
 
 from lola_data.cache.freshness import digest
 
@@ -112,13 +113,16 @@ def structural_damage(cache: Path, manifest: dict) -> list[str]:
 
 def bad_pieces(cache: Path, manifest: dict) -> dict[str, np.ndarray]:
     """file name -> indices of the pieces whose bytes fail their CRC (files with none left out).
-    Reads every byte of the cache once, file by file; call after `structural_damage` is empty."""
+    Reads every byte of the cache once, file by file (a progress bar on a terminal); call after
+    `structural_damage` is empty."""
     episodes = np.load(cache / "episodes.npy")
     frames = int(manifest["frames"])
     out = {}
-    for name, entry in manifest["checksums"]["files"].items():
-        if entry["piece"] == FILE:
-            continue
+    files = {n: e for n, e in manifest["checksums"]["files"].items() if e["piece"] != FILE}
+    total = sum(os.path.getsize(cache / n) for n in files)
+    bar = tqdm(total=total, unit="B", unit_scale=True, desc=f"verify {cache.parent.parent.name}", disable=None)
+    for name, entry in files.items():
+        bar.update(os.path.getsize(cache / name))
         table = np.load(cache / entry["table"]).tolist()
         starts, ends = ranges(cache, name, entry, episodes, frames)
         with open(cache / name, "rb") as fh:
@@ -132,6 +136,7 @@ def bad_pieces(cache: Path, manifest: dict) -> dict[str, np.ndarray]:
                 view.release()
         if bad:
             out[name] = np.array(bad, np.int64)
+    bar.close()
     return out
 
 

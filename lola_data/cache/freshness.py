@@ -112,7 +112,7 @@ def _write_memo(cache_dir: Path, key: int, seen: dict[str, list[int]]) -> None:
         atomic_write_json(cache_dir / MEMO, {"manifest_crc32c": key, "seen": seen})
     except OSError as exc:
         print(f"lola-data: warning: {cache_dir}: cannot remember {len(seen)} source files verified by content "
-              f"({exc.strerror}); the next open reads them again", file=sys.stderr)
+              f"({exc.strerror or exc}); the next open reads them again", file=sys.stderr)
 
 
 def verify(dataset_root: Path, cache_dir: Path, recorded: dict[str, list], *, deep: bool = False) -> str | None:
