@@ -134,7 +134,7 @@ def open_checks(out: Path, counts: list[int]) -> list[dict]:
     return rows
 
 
-def _sample_reads(cache: SampleCache, rows: np.ndarray, eps: np.ndarray, bufs: dict) -> None:
+def _sample_reads(cache: SampleCache, rows: np.ndarray, eps: np.ndarray, *, bufs: dict) -> None:
     for row, e in zip(rows.tolist(), eps.tolist()):
         first = int(cache.episodes[e, 0])
         for cam in cache.cameras:
@@ -153,14 +153,14 @@ def per_sample(root: Path, samples: int) -> dict:
     rows = rng.integers(0, int(ends[-1]), samples)
     eps = np.searchsorted(ends, rows, side="right")
     bufs = {"image": np.empty((1, 3, 224, 224), np.uint8), "history": np.empty((25, 3, 112, 112), np.uint8)}
-    _sample_reads(on, rows, eps, bufs)  # warm the page cache: both sides read from memory
+    _sample_reads(on, rows, eps, bufs=bufs)  # warm the page cache: both sides read from memory
     cpu: dict[str, list[float]] = {"verified": [], "unverified": []}
     wall: dict[str, list[float]] = {"verified": [], "unverified": []}
     for _ in range(ROUNDS):
         for name, cache in (("unverified", off), ("verified", on)):
             cache._verified.clear()  # each round pays its episodes' numeric check again
             c0, w0 = time.process_time(), time.perf_counter()
-            _sample_reads(cache, rows, eps, bufs)
+            _sample_reads(cache, rows, eps, bufs=bufs)
             cpu[name].append((time.process_time() - c0) / samples)
             wall[name].append((time.perf_counter() - w0) / samples)
     jpeg = float(np.diff(np.load(layout.jpeg_paths(on.dir, on.cameras[0], 224)[1])).mean())

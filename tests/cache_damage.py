@@ -21,7 +21,7 @@ def invert(path: Path, offset: int, n: int = 16) -> None:
         fh.write(bytes(b ^ 0xFF for b in data))
 
 
-def invert_history_row(cache: Path, row: int, camera: str = "primary", size: int = 112) -> Path:
+def invert_history_row(cache: Path, row: int, *, camera: str = "primary", size: int = 112) -> Path:
     """16 bytes inverted inside one frame row of a raw history array."""
     path = cache / f"{camera}.{size}.u8.npy"
     data_offset = np.load(path, mmap_mode="r").offset
@@ -29,7 +29,7 @@ def invert_history_row(cache: Path, row: int, camera: str = "primary", size: int
     return path
 
 
-def invert_jpeg_frame(cache: Path, row: int, camera: str = "primary", size: int = 224) -> Path:
+def invert_jpeg_frame(cache: Path, row: int, *, camera: str = "primary", size: int = 224) -> Path:
     """16 bytes inverted inside one frame's entropy-coded data: it still decodes, to other pixels."""
     blob = cache / f"{camera}.{size}.jpg"
     offsets = np.load(str(blob) + ".idx.npy")

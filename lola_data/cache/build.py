@@ -66,7 +66,8 @@ def _write(reader: DatasetReader, tmp: Path, opt: layout.CacheOptions, progress:
     own = {cam: DatasetReader(reader.root) for cam in cams}  # readers keep LRUs: one per thread
 
     def one_camera(cam: str, e: int, length: int) -> None:
-        for size, imgs in render.renditions(own[cam], cams[cam], e, length, opt.renditions(cam), opt.resize).items():
+        for size, imgs in render.renditions(own[cam], cams[cam], e, length=length, sizes=opt.renditions(cam),
+                                                policy=opt.resize).items():
             writers[cam, size].write(imgs)
 
     numeric = ["task_index"] + [k for k, d in dims.items() if d] + ([layout.COMMANDED_KEY] if commanded is not None else [])
@@ -97,7 +98,7 @@ def _write(reader: DatasetReader, tmp: Path, opt: layout.CacheOptions, progress:
     tables = {name: (checksums.EPISODE, sums) for name, sums in episode_crcs.items()}
     for (cam, size), w in writers.items():
         fmt = opt.renditions(cam)[size]
-        tables[render.frame_file(tmp, cam, size, fmt)] = (checksums.ROW if fmt == "raw" else checksums.FRAME, w.crcs)
+        tables[render.frame_file(cam, size, fmt)] = (checksums.ROW if fmt == "raw" else checksums.FRAME, w.crcs)
     # The writer refuses NaN/inf; an edit after conversion may not. The stream masks them (fill audit).
     non_finite = {k: int(np.count_nonzero(~np.isfinite(a))) for k, a in (("observation.state", state), ("action", action))}
     names = {k: reader.features[k].names if k in reader.features else None for k in dims}

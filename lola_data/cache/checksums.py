@@ -79,7 +79,7 @@ def describe(cache: Path, tables: dict[str, tuple[str, np.ndarray]]) -> dict:
     return {"algorithm": ALGORITHM, "files": files}
 
 
-def ranges(cache: Path, name: str, entry: dict, episodes: np.ndarray, frames: int) -> tuple[np.ndarray, np.ndarray]:
+def ranges(cache: Path, name: str, entry: dict, *, episodes: np.ndarray, frames: int) -> tuple[np.ndarray, np.ndarray]:
     """(start, end) byte offsets of every piece of one cache file, in table order."""
     size = os.path.getsize(cache / name)
     if entry["piece"] == FILE:
@@ -124,7 +124,7 @@ def bad_pieces(cache: Path, manifest: dict) -> dict[str, np.ndarray]:
     for name, entry in files.items():
         bar.update(os.path.getsize(cache / name))
         table = np.load(cache / entry["table"]).tolist()
-        starts, ends = ranges(cache, name, entry, episodes, frames)
+        starts, ends = ranges(cache, name, entry, episodes=episodes, frames=frames)
         with open(cache / name, "rb") as fh:
             if os.fstat(fh.fileno()).st_size == 0:
                 continue

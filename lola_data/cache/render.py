@@ -36,7 +36,7 @@ def camera_frames(reader: DatasetReader, key: str, episode: int, length: int) ->
     return reader.frames(episode, columns=[key])[key]
 
 
-def renditions(reader: DatasetReader, key: str, episode: int, length: int, sizes, policy: str) -> dict[int, np.ndarray]:
+def renditions(reader: DatasetReader, key: str, episode: int, *, length: int, sizes, policy: str) -> dict[int, np.ndarray]:
     """size -> [length, size, size, 3] frames of one camera in one episode."""
     imgs = camera_frames(reader, key, episode, length)
     return {size: np.stack([fit(img, size, policy) for img in imgs]) for size in sizes}
@@ -85,6 +85,6 @@ class RawWriter:
         os.close(self.fd)
 
 
-def frame_file(cache: Path, camera: str, size: int, fmt: str) -> str:
+def frame_file(camera: str, size: int, fmt: str) -> str:
     """The name of the file holding one rendition's frames."""
-    return (layout.raw_path(cache, camera, size) if fmt == "raw" else layout.jpeg_paths(cache, camera, size)[0]).name
+    return (layout.raw_path(Path(), camera, size) if fmt == "raw" else layout.jpeg_paths(Path(), camera, size)[0]).name

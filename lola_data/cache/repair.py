@@ -44,15 +44,15 @@ def _damaged(cache: Path, manifest: dict) -> dict[int, set[str]]:
     return out
 
 
-def _pieces(reader: DatasetReader, manifest: dict, e: int, first: int, length: int, names: set[str]) -> dict[str, list[bytes]]:
+def _pieces(reader: DatasetReader, manifest: dict, e: int, *, first: int, length: int, names: set[str]) -> dict[str, list[bytes]]:
     """file name -> the episode's pieces as the build writes them, for the named files only."""
     opt, out = manifest["options"], {}
     for cam, c in manifest["cameras"].items():
-        sizes = {int(s): f for s, f in c["renditions"].items() if render.frame_file(Path(), cam, int(s), f) in names}
+        sizes = {int(s): f for s, f in c["renditions"].items() if render.frame_file(cam, int(s), f) in names}
         if not sizes:
             continue
-        for size, imgs in render.renditions(reader, c["key"], e, length, sizes, opt["resize"]).items():
-            name = render.frame_file(Path(), cam, size, sizes[size])
+        for size, imgs in render.renditions(reader, c["key"], e, length=length, sizes=sizes, policy=opt["resize"]).items():
+            name = render.frame_file(cam, size, sizes[size])
             out[name] = ([f.tobytes() for f in render.channel_first(imgs)] if sizes[size] == "raw" else
                          [render.encode_jpeg(img, opt["jpeg_quality"], f"{name}: frame row {first + k}")
                           for k, img in enumerate(imgs)])
@@ -82,9 +82,10 @@ def repair(dataset_root: Path, manifest: dict) -> list[int]:
     try:
         for e, names in sorted(damaged.items()):
             first, length = (int(x) for x in episodes[e])
-            for name, pieces in _pieces(reader, manifest, e, first, length, names).items():
+            for name, pieces in _pieces(reader, manifest, e, first=first, length=length, names=names).items():
                 table = np.load(cache / files[name]["table"], mmap_mode="r")
-                starts, ends = checksums.ranges(cache, name, files[name], episodes, int(manifest["frames"]))
+                starts, ends = checksums.ranges(cache, name, files[name], episodes=episodes,
+                                                frames=int(manifest["frames"]))
                 at = [e] if files[name]["piece"] == checksums.EPISODE else range(first, first + length)
                 for k, piece in zip(at, pieces):
                     if checksums.crc(piece) != table[k] or len(piece) != ends[k] - starts[k]:
