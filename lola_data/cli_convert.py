@@ -110,7 +110,7 @@ def _convert_lerobot(args: argparse.Namespace) -> None:
     from converters.lerobot.convert import LeRobotOptions, run_lerobot
 
     run_lerobot(args.src, args.out, LeRobotOptions(name=args.name, views=args.views, reencode=args.reencode,
-                                                   episodes=args.episodes,
+                                                   episodes=args.episodes, skip_bad=args.skip_bad,
                                                    ray=args.ray is not None, ray_address=args.ray or None,
                                                    workers=args.ray_cpus, cache=not args.no_cache))
 
@@ -123,6 +123,8 @@ def _add_convert_lerobot(conv) -> None:
                    help="YAML: camera key -> view name, or null to drop (see docs/lerobot.md)")
     c.add_argument("--reencode", action="store_true", help="re-encode every video instead of copying packets")
     c.add_argument("--episodes", type=comma_ints, metavar="I,J", help="comma-separated source episode indices (default: all)")
+    c.add_argument("--skip-bad", action="store_true",
+                   help="accept skipped episodes (listed in the report); a run that skips every one still fails")
     c.set_defaults(func=_convert_lerobot)
 
 

@@ -127,12 +127,12 @@ def test_defects_are_skipped_with_reasons_and_the_rest_converted(tmp_path):
                                    ("missing_video", 0, "is missing"), ("short_video", 2, "no frame within"),
                                    ("corrupt_video", 0, "cannot open video"),
                                    ("nan", 1, "NaN")]:
-        _, rep, root = _convert(tmp_path / defect, "v2.1_so101-round4.json", defects={defect: episode})
+        _, rep, root = _convert(tmp_path / defect, "v2.1_so101-round4.json", defects={defect: episode}, skip_bad=True)
         assert [s["key"] for s in rep["skipped"]] == [f"{episode:012d}"], defect
         assert words in rep["skipped"][0]["reason"] and f"episode {episode}" in rep["skipped"][0]["reason"]
         assert validate_dataset(root)["episodes"] == len(LENGTHS) - 1
         assert _source_episodes(root) == [e for e in range(len(LENGTHS)) if e != episode]
-    _, rep, _ = _convert(tmp_path / "boundary", "v3.0_so100-follower.json", defects={"boundary": 1})
+    _, rep, _ = _convert(tmp_path / "boundary", "v3.0_so100-follower.json", defects={"boundary": 1}, skip_bad=True)
     assert [s["key"] for s in rep["skipped"]] == [f"{1:012d}"]
     assert "LeRobot would load other rows" in rep["skipped"][0]["reason"]
 

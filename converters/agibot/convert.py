@@ -10,7 +10,6 @@ too unless `skip_bad` accepts the skips (the converted episodes stay in the stor
 
 from __future__ import annotations
 
-import re
 import time
 from collections import Counter
 from dataclasses import dataclass, field
@@ -22,7 +21,7 @@ from tqdm import tqdm
 from converters.agibot import vectors
 from converters.agibot.episode import EpisodeSkip, load_episode
 from converters.agibot.layout import CAMERAS, DEFAULT_CAMERAS, FPS, AgibotError, EpisodeRef, RawRelease
-from converters.report import EpisodeResult, write_report
+from converters.report import EpisodeResult, fail_on_skips, write_report
 from lola_data.cache import build_store_cache
 from lola_data.errors import LolaDataError
 from lola_data.store import DatasetSchema, DatasetWriter, FeatureSet
@@ -196,24 +195,5 @@ def run_agibot(src: str | Path, store: str | Path, opt: AgibotOptions) -> dict:
           f"{report['video_segments']['re-encoded']} re-encoded; {len(report['skipped'])} skipped; report: {path}")
     for s in report["skipped"]:
         print(f"  skipped: {s['reason']}")
-    _fail_on_skips(report["skipped"], len(refs), release, opt.skip_bad, path)
+    fail_on_skips(release.root, report["skipped"], len(refs), skip_bad=opt.skip_bad, report=path, error=AgibotError)
     return report
-
-
-def skip_summary(skipped: list[dict]) -> str:
-    """The skip reasons grouped by kind (episode ids and counts folded), most frequent first."""
-    kinds = Counter(re.sub(r"\b\d+\b", "N", s["reason"].split(": ", 1)[-1]) for s in skipped)
-    shown = [f"{n} x {kind}" for kind, n in kinds.most_common(3)]
-    more = len(kinds) - len(shown)
-    return "; ".join(shown) + (f"; {more} more kind(s)" if more > 0 else "")
-
-
-def _fail_on_skips(skipped: list[dict], total: int, release: RawRelease, skip_bad: bool, report: Path) -> None:
-    if not skipped or (skip_bad and len(skipped) < total):
-        return
-    if len(skipped) == total:
-        raise AgibotError(f"{release.root}: every one of the {total} episode(s) was skipped, nothing converted "
-                          f"({skip_summary(skipped)}; first: {skipped[0]['reason']}; report: {report})")
-    raise AgibotError(f"{release.root}: {len(skipped)} of {total} episodes skipped ({skip_summary(skipped)}; first: "
-                      f"{skipped[0]['reason']}); the others are converted; --skip-bad accepts the skips "
-                      f"(report: {report})")

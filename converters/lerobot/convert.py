@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import re
 import time
+from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -21,10 +22,11 @@ from tqdm import tqdm
 
 from lola_data.store import video_copy
 from converters.lerobot.episode import EpisodeSkip, load_episode
+from converters.lerobot import modality as gr00t
 from converters.lerobot.features import FeaturePlan, load_view_overrides, plan_features
-from converters.lerobot.source import LeRobotSource, SourceEpisode, SourceError, find_datasets
+from converters.lerobot.source import INDEX_KEYS, LeRobotSource, SourceEpisode, SourceError, check_paths, find_datasets
 from converters.ray_pool import RunOptions
-from converters.report import EpisodeResult, write_report
+from converters.report import EpisodeResult, fail_on_skips, write_report
 from lola_data.cache import build_store_cache
 from lola_data.errors import LolaDataError
 from lola_data.store import DatasetSchema, DatasetWriter, FeatureSet, episode_key
@@ -42,6 +44,7 @@ class LeRobotOptions(RunOptions):
     views: Path | None = None
     reencode: bool = False
     episodes: list[int] | None = None  # source episode indices to take (default: all)
+    skip_bad: bool = False  # skipped episodes are listed in the report instead of failing the run
 
 
 @dataclass
@@ -52,8 +55,10 @@ class DatasetPlan:
     schema: DatasetSchema
     tasks: dict[int, str]
     copy_formats: dict[str, video_copy.StreamFormat]  # canonical key -> the stream every episode must share
+    renumber: dict[int, int]  # source task index -> the store's
     video_modes: dict[str, str] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
+    modality: dict | None = None  # GR00T's meta/modality.json in the store's keys, for lola/
 
 
 def dataset_name(root: Path) -> str:
@@ -71,9 +76,10 @@ def _first_format(episodes: list[SourceEpisode], key: str) -> video_copy.StreamF
     return None
 
 
-def plan_dataset(root: Path, name: str, opt: LeRobotOptions, episodes: list[SourceEpisode]) -> DatasetPlan:
+def plan_dataset(root: Path, name: str, opt: LeRobotOptions, episodes: list[SourceEpisode],
+                 unrecorded: dict[str, str]) -> DatasetPlan:
     src = LeRobotSource(root)
-    fplan = plan_features(src, load_view_overrides(opt.views))
+    fplan = plan_features(src, load_view_overrides(opt.views), unrecorded)
     tasks = src.tasks()
     specs = dict(fplan.features)
     copy_formats, modes = {}, {}
@@ -98,7 +104,15 @@ def plan_dataset(root: Path, name: str, opt: LeRobotOptions, episodes: list[Sour
                     "video.pix_fmt": fmt.pix_fmt, "video.fps": src.fps, "video.channels": 3,
                     "has_audio": False, "is_depth_map": False}}
     ordered = list(dict.fromkeys(tasks[i] for i in sorted(tasks)))
+    renumber = {i: ordered.index(tasks[i]) for i in tasks}
     notes = []
+    if fplan.task_columns:
+        notes.append(f"task columns {', '.join(fplan.task_columns)}: task indices, kept as the store's")
+    kept = gr00t.read_modality(root)
+    if kept is not None:
+        store_key = {s: c for c, s in fplan.source_of.items()} | {k: k for k in INDEX_KEYS}
+        kept, left_out = gr00t.for_store(kept, store_key)
+        notes += left_out + [f"{gr00t.SOURCE_FILE} kept as lola/{gr00t.KEPT_FILE} (export writes it back)"]
     if sorted(tasks) != list(range(len(tasks))) or len(ordered) != len(tasks):
         notes.append("task indices renumbered 0..n-1 (the source's have gaps or repeat a task text)")
     source = {"converter": "converters.lerobot", "dataset": name, "source_path": str(root),
@@ -107,10 +121,11 @@ def plan_dataset(root: Path, name: str, opt: LeRobotOptions, episodes: list[Sour
               "dropped": fplan.dropped, "generated_names": fplan.generated_names, "converted": fplan.converted,
               "video": modes,
               "action_encoding": "as in the source LeRobot dataset (its format does not record one)",
-              "episode_meta": f"lola/{META_FILE}"}
+              "episode_meta": f"lola/{META_FILE}",
+              **({"modality": f"lola/{gr00t.KEPT_FILE}"} if kept is not None else {})}
     schema = DatasetSchema(fps=src.fps, features=FeatureSet.from_dict(specs), robot_type=src.info.get("robot_type"),
                            source=source, tasks=tuple(ordered))
-    return DatasetPlan(root, name, fplan, schema, tasks, copy_formats, modes, notes)
+    return DatasetPlan(root, name, fplan, schema, tasks, copy_formats, renumber, modes, notes, kept)
 
 
 def convert_episode(plan: DatasetPlan, ep: SourceEpisode, writer: DatasetWriter, on_episode=None) -> EpisodeResult:
@@ -129,7 +144,8 @@ def convert_episode(plan: DatasetPlan, ep: SourceEpisode, writer: DatasetWriter,
                     raise EpisodeSkip(f"episode {ep.index}: {plan.features.source_of[canon]}: stream {got.codec} "
                                       f"{got.width}x{got.height} differs from the first episode's, so it cannot "
                                       "join the copied file (convert with --reencode)")
-            loaded = load_episode(ep, plan.features, plan.tasks, plan.schema.fps, set(plan.copy_formats), Path(tmp))
+            loaded = load_episode(ep, plan.features, plan.tasks, plan.schema.fps, set(plan.copy_formats), Path(tmp),
+                                  renumber=plan.renumber)
         except (EpisodeSkip, video_copy.VideoDefect) as exc:
             res.skipped = str(exc) if isinstance(exc, EpisodeSkip) else f"episode {ep.index}: {exc}"
             return res
@@ -177,11 +193,14 @@ def run_lerobot(src: str | Path, store: str | Path, opt: LeRobotOptions) -> dict
         name = opt.name or dataset_name(root)
         if (store / name).resolve() == root.resolve():
             raise SourceError(f"{root}: it would be converted into itself; give another --out or --name")
-        episodes = _select(LeRobotSource(root).episodes(), opt.episodes, root)
-        plan = plan_dataset(root, name, opt, episodes)
+        source = LeRobotSource(root)
+        every = source.episodes()
+        unrecorded = check_paths(source, every)
+        episodes = _select(every, opt.episodes, root)
+        plan = plan_dataset(root, name, opt, episodes, unrecorded)
         plans.append(plan)
         work += [(plan, ep) for ep in episodes]
-        print(f"converting {len(episodes)} episodes of {root} ({LeRobotSource(root).version}) -> {store / plan.name}")
+        print(f"converting {len(episodes)} episodes of {root} ({source.version}) -> {store / plan.name}")
         for key, mode in plan.video_modes.items():
             print(f"  {key}: {mode}")
     results: dict[str, list[EpisodeResult]] = {p.name: [] for p in plans}
@@ -208,6 +227,8 @@ def run_lerobot(src: str | Path, store: str | Path, opt: LeRobotOptions) -> dict
     report = {"src": str(src), "store": str(store), "ray": opt.ray, "seconds": round(seconds, 3), "datasets": []}
     for p in plans:
         sidecar.merge_meta(store, p.name, META_FILE)
+        if p.modality is not None and (store / p.name / store_layout.INFO_PATH).exists():
+            gr00t.keep(store, p.name, p.modality)
         res = results[p.name]
         done = [r for r in res if not r.skipped]
         frames = sum(r.frames for r in done)
@@ -235,7 +256,21 @@ def run_lerobot(src: str | Path, store: str | Path, opt: LeRobotOptions) -> dict
             print(f"  {key}: {what}")
         for note in d["notes"]:
             print(f"  note: {note}")
+        for line in _episode_note_lines(d["episode_notes"]):
+            print(f"  note: {line}")
         for s in d["skipped"]:
             print(f"  skipped: {s['reason']}")
     print(f"report: {path}")
+    for p, d in zip(plans, report["datasets"]):
+        fail_on_skips(p.root, d["skipped"], len(results[p.name]), skip_bad=opt.skip_bad, report=path,
+                      error=SourceError)
     return report
+
+
+def _episode_note_lines(notes: dict[str, list[str]], shown: int = 4) -> list[str]:
+    """Per-episode notes as lines a user reads: each distinct note once, with its episode count."""
+    counts = Counter(n for per in notes.values() for n in per)
+    lines = [f"{n} episode(s): {note}" for note, n in counts.most_common(shown)]
+    if len(counts) > shown:
+        lines.append(f"{len(counts) - shown} more distinct note(s) under episode_notes in the report")
+    return lines

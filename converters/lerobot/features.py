@@ -4,6 +4,9 @@
   `--views` YAML (a null there drops the camera, on the record); CHW shapes become HWC;
 - `observation.state` / `state` -> `observation.state`, `action` / `actions` -> `action`, as
   float32; any other numeric or string feature keeps its key;
+- GR00T's task columns (integer `annotation.*` features, such as
+  `annotation.human.action.task_description`) keep their key; their values are task indices, kept
+  valid when the tasks are renumbered (`episode.load_episode`);
 - `names` flattened to one string per dimension: `{"motors": [...]}`, `[[...]]` and plain
   lists are kept; null or a list of the wrong length (LIBERO's `["state"]`) get generated
   names `<feature>_<i>`, listed in the report.
@@ -25,6 +28,7 @@ IMAGE_PREFIX = "observation.images."
 STATE_KEYS = ("observation.state", "state")
 ACTION_KEYS = ("action", "actions")
 VISUAL = ("image", "video")
+TASK_COLUMN_PREFIX = "annotation."  # GR00T: per-frame indices into the tasks table
 
 
 def _default_views() -> dict[str, str]:
@@ -105,6 +109,7 @@ class FeaturePlan:
     dropped: dict[str, str] = field(default_factory=dict)  # source key -> reason
     generated_names: dict[str, str] = field(default_factory=dict)  # source key -> the names given
     converted: dict[str, str] = field(default_factory=dict)  # source key -> dtype change
+    task_columns: list[str] = field(default_factory=list)  # canonical keys whose values are task indices
 
     @property
     def cameras(self) -> dict[str, str]:
@@ -112,7 +117,9 @@ class FeaturePlan:
         return {k: s for k, s in self.source_of.items() if self.features[k]["dtype"] in VISUAL}
 
 
-def plan_features(src: LeRobotSource, overrides: dict[str, str | None]) -> FeaturePlan:
+def plan_features(src: LeRobotSource, overrides: dict[str, str | None],
+                  unrecorded: dict[str, str] | None = None) -> FeaturePlan:
+    """`unrecorded`: cameras declared without any file (`source.check_paths`), dropped with that reason."""
     table = _default_views()
     plan = FeaturePlan()
 
@@ -126,6 +133,9 @@ def plan_features(src: LeRobotSource, overrides: dict[str, str | None]) -> Featu
         if key in INDEX_KEYS:
             continue
         dtype = spec.get("dtype")
+        if dtype in VISUAL and key in (unrecorded or {}):
+            plan.dropped[key] = unrecorded[key]
+            continue
         if dtype in VISUAL:
             view, why = view_for(key, overrides, table)
             plan.views[key] = {"view": view, "why": why}
@@ -155,6 +165,8 @@ def plan_features(src: LeRobotSource, overrides: dict[str, str | None]) -> Featu
             plan.features[canonical] = {"dtype": "string", "shape": [1], "names": None}
             continue
         out_dtype = "float32" if canonical in ("observation.state", "action") else dtype
+        if canonical.startswith(TASK_COLUMN_PREFIX) and np.dtype(dtype).kind in "iu" and shape == [1]:
+            plan.task_columns.append(canonical)
         if out_dtype != dtype:
             plan.converted[key] = f"{dtype} stored as {out_dtype} (the store's state and action dtype)"
         names = normalize_names(spec.get("names"), shape[0])

@@ -5,8 +5,9 @@ Writes the dataset as LeRobot v2.1 lays it out: one parquet per episode
 one mp4 per episode and camera (cut out of our concatenated files by packet copy, timestamps
 from 0), `meta/info.json` (v2.1 keys: `total_chunks`, `total_videos`), `meta/episodes.jsonl`,
 `meta/tasks.jsonl`, `meta/episodes_stats.jsonl` (our per-episode stats, image stats
-included), `meta/stats.json`, and GR00T's `meta/modality.json`. The folder is built beside DIR
-and renamed into place, so DIR is complete or absent.
+included), `meta/stats.json`, and GR00T's `meta/modality.json` (the source's own when the
+dataset kept one in `lola/`). The folder is built beside DIR and renamed into place, so DIR is
+complete or absent.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from lola_data.errors import StoreError
-from lola_data.export.modality import modality
+from lola_data.export.modality import for_export
 from lola_data.store import metadata as md
 from lola_data.store.atomic import fsync_tree
 from lola_data.store.reader import DatasetReader
@@ -108,7 +109,7 @@ def export_lerobot_v21(dataset: str | Path, out: str | Path) -> dict:
         _jsonl(meta / "tasks.jsonl", [{"task_index": i, "task": t} for i, t in enumerate(r.tasks)])
         _jsonl(meta / "episodes_stats.jsonl", stats_rows)
         (meta / "stats.json").write_text(json.dumps(_stats_json(md.read_stats(dataset)), indent=4))
-        (meta / "modality.json").write_text(json.dumps(modality(r.features), indent=4))
+        (meta / "modality.json").write_text(json.dumps(for_export(dataset, r.features), indent=4))
         fsync_tree(tmp)
         os.rename(tmp, out)
     except BaseException:

@@ -6,13 +6,25 @@ trailing index or axis: `joint_1..joint_7` -> `joint`; `ee_x, ee_y, ee_z` -> `ee
 `ee_qx..ee_qw` -> `ee_quat`; `delta_ee_roll..yaw` -> `delta_ee_rot` (an axis alone keeps its
 name: `wrist_roll`); `shoulder_pan.pos` -> `shoulder_pan`. A feature without names is one
 slice named after it.
+
+A dataset converted from a GR00T set keeps the source's own file in `lola/modality.json`
+(`convert lerobot`, in the store's keys); `for_export` writes that back instead, after checking
+that every feature it names is still in the dataset (an edit may have renamed a view).
 """
 
 from __future__ import annotations
 
+import json
 import re
 
+from pathlib import Path
+
+from lola_data.errors import StoreError
+from lola_data.store import layout
 from lola_data.store.features import FeatureSet
+
+KEPT_FILE = "modality.json"  # under the dataset's lola/
+INDEX_COLUMNS = ("timestamp", "frame_index", "episode_index", "index", "task_index")
 
 _AXIS = {"x": "pos", "y": "pos", "z": "pos", "qx": "quat", "qy": "quat", "qz": "quat", "qw": "quat",
          "roll": "rot", "pitch": "rot", "yaw": "rot"}
@@ -55,3 +67,29 @@ def modality(features: FeatureSet) -> dict:
     out["video"] = {k.rsplit(".", 1)[-1]: {"original_key": k} for k in visual}
     out["annotation"] = {"human.task_description": {"original_key": "task_index"}}
     return out
+
+
+def entry_key(section: str, name: str, entry: dict) -> str:
+    """The feature a modality entry reads (GR00T: `original_key`, else the section's default)."""
+    if "original_key" in entry:
+        return entry["original_key"]
+    defaults = {"state": "observation.state", "action": "action", "video": f"observation.images.{name}",
+                "annotation": f"annotation.{name}"}
+    return defaults.get(section, f"{section}.{name}")
+
+
+def for_export(root: Path, features: FeatureSet) -> dict:
+    """The kept `lola/modality.json` when the dataset has one, else the one derived from names."""
+    path = root / layout.SIDECAR_DIR / KEPT_FILE
+    if not path.exists():
+        return modality(features)
+    kept = json.loads(path.read_text())
+    have = {f.key for f in features.all} | set(INDEX_COLUMNS)
+    for section, entries in kept.items():
+        for name, entry in entries.items():
+            key = entry_key(section, name, entry)
+            if key not in have:
+                raise StoreError(f"{path}: {section}.{name} reads {key!r}, which the dataset does not have "
+                                 "(an edit renamed or dropped it): fix the file, or delete it to export one "
+                                 "derived from the features' names")
+    return kept

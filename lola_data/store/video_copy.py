@@ -78,6 +78,16 @@ def _picks(times: np.ndarray, targets: np.ndarray, path: Path) -> np.ndarray:
     return pos
 
 
+def first_unframed(times: np.ndarray, targets: np.ndarray) -> int | None:
+    """The first target with no time of `times` (sorted) within `TOLERANCE_S`, or None."""
+    if len(times) == 0:
+        return 0 if len(targets) else None
+    right = np.clip(np.searchsorted(times, targets), 0, len(times) - 1)
+    left = np.clip(right - 1, 0, len(times) - 1)
+    miss = np.nonzero(np.minimum(np.abs(times[left] - targets), np.abs(times[right] - targets)) > TOLERANCE_S)[0]
+    return int(miss[0]) if miss.size else None
+
+
 def _window_packets(c, s, start: float, end: float) -> list:
     """Packets with pts in [start, end] seconds (presentation order equals decode order here)."""
     c.seek(max(0, int(start / s.time_base) - 1), stream=s, backward=True, any_frame=False)
@@ -91,6 +101,19 @@ def _window_packets(c, s, start: float, end: float) -> list:
         if t >= start:
             out.append(p)
     return out
+
+
+def frame_times(path: Path, start: float, end: float | None) -> np.ndarray:
+    """Presentation times (seconds, sorted) of the frames in [start, end) of a file, from its
+    packets (nothing decoded); `end` None: to the file's end."""
+    try:
+        with av.open(str(path)) as c:
+            s = c.streams.video[0]
+            stop = float("inf") if end is None else end - TOLERANCE_S
+            packets = _window_packets(c, s, start - TOLERANCE_S, stop) if end is None or stop > start else []
+            return np.sort(np.array([float(p.pts * s.time_base) for p in packets], dtype=np.float64))
+    except (av.FFmpegError, OSError, IndexError) as exc:
+        raise VideoDefect(f"{path}: cannot open video ({exc})") from None
 
 
 def copy_episode(path: Path, start: float, timestamps: np.ndarray, fps: int, out: Path) -> None:
