@@ -101,8 +101,15 @@ def _index(f: h5py.File, index_key: str, n: int, where: str) -> np.ndarray:
     index = raw.astype(np.int64) if raw.dtype.kind in "iuf" else None
     if index is None or raw.ndim != 1 or not np.array_equal(index, raw):
         raise EpisodeSkip(f"{where}: {index_key} is not a list of frame numbers (dtype {raw.dtype}, shape {raw.shape})")
-    if index.min() < 0 or index.max() >= n or np.any(np.diff(index) <= 0):
-        raise EpisodeSkip(f"{where}: {index_key} is not increasing within [0, {n})")
+    out = np.nonzero((index < 0) | (index >= n))[0]
+    if out.size:
+        i = int(out[0])
+        raise EpisodeSkip(f"{where}: {index_key}[{i}] = {int(index[i])} is outside the episode's frames [0, {n})")
+    back = np.nonzero(np.diff(index) <= 0)[0]
+    if back.size:
+        i = int(back[0]) + 1
+        raise EpisodeSkip(f"{where}: {index_key} is not increasing: [{i - 1}] = {int(index[i - 1])}, "
+                          f"then [{i}] = {int(index[i])}")
     return index
 
 
