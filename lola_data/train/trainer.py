@@ -166,6 +166,11 @@ def train(cfg: TrainConfig, store: str | Path, spec: str | Path, out: str | Path
           overfit: bool = False, allow_missing: bool = False, init: str | Path | None = None,
           log=print) -> RunResult:
     owns_group = not dist.is_initialized()
+    world = dist.get_world_size() if dist.is_initialized() else int(os.environ.get("WORLD_SIZE", 1))
+    if cfg.global_batch % world:  # before joining a group: every rank stops alike, none waits for the others
+        raise LolaDataError(f"global batch {cfg.global_batch} (--batch-size or the config's global_batch) does not "
+                            f"divide by the world size {world}: each rank trains on an equal share; "
+                            f"use a multiple of {world}")
     rank, world, device = _setup_distributed()
     out = Path(out)
     if rank == 0:
