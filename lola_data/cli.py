@@ -53,7 +53,7 @@ def _teleop_record(args: argparse.Namespace) -> None:
 
     source = open_input(args.input, args.profile)
     cfg = TeleopConfig(profile=source.profile, deadman=args.deadman)
-    rates = Rates(control=args.control_rate, record=args.record_rate)
+    rates = Rates(control=args.control_rate, record=args.record_rate, camera=args.record_rate)  # synchronized
     r = record(SimFranka(), source, args.out, args.instruction, seconds=args.seconds,
                subtasks=args.subtasks.split(";") if args.subtasks else None, cfg=cfg, rates=rates,
                realtime=args.realtime or args.input.startswith("gamepad"))  # a person drives in wall-clock time
@@ -83,7 +83,7 @@ def _add_teleop(sub) -> None:
     s.add_argument("--profile", default="sdl", choices=["sdl", "xpad"], help="joy layout of replayed input")
     s.add_argument("--deadman", help="hold this button to move, e.g. back (default: none, always live)")
     s.add_argument("--control-rate", type=positive_float, default=50.0, help="control loop Hz, at most 50")
-    s.add_argument("--record-rate", type=positive_float, default=20.0, help="proprio recording Hz")
+    s.add_argument("--record-rate", type=positive_float, default=20.0, help="proprio and camera recording Hz (synchronized)")
     s.add_argument("--realtime", action="store_true", help="pace the simulator in wall-clock time (timing as a "
                    "real robot would see it; always on with a gamepad)")
     s.set_defaults(func=_teleop_record)

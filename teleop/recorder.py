@@ -3,7 +3,10 @@ one MCAP per episode.
 
 Three clocks, as in the paper's teleop system: the control loop (read the Joy, map, limit,
 command the TCP target: the robot's IK step) at `control_rate` (up to 50 Hz), the proprio
-recording at `record_rate` (20 Hz), the cameras at `camera_rate` (30 Hz). The times each control
+recording at `record_rate` (20 Hz), the cameras at `camera_rate` (20 Hz: the paper records
+synchronized video at 20 Hz, so on the robot's clock every camera frame shares its stamp with a
+proprio record and `convert franka --fps 20` takes frames as they were, never resampled; a camera
+rate apart from the record rate gives frames the converter picks as-of). The times each control
 and recording step ran (the robot's clock; the wall clock with `realtime`, where the cameras
 run on a thread of their own) and how long each
 control step's work took give the achieved rates, jitter and overruns, written to the `timing`
@@ -16,7 +19,7 @@ Topics (franka_ros2 names where franka_ros2 has one, so the converter's defaults
 | /franka/joint_states | sensor_msgs/JointState (fr3_joint1..7) | 20 Hz |
 | /franka_gripper/joint_states | sensor_msgs/JointState (fr3_finger_joint1/2 = width / 2) | 20 Hz |
 | /franka_robot_state_broadcaster/current_pose | geometry_msgs/PoseStamped (TCP in the base frame) | 20 Hz |
-| /cameras/{right,left,top,wrist}/image_raw/compressed | sensor_msgs/CompressedImage (JPEG) | 30 Hz each |
+| /cameras/{right,left,top,wrist}/image_raw/compressed | sensor_msgs/CompressedImage (JPEG) | 20 Hz each |
 | /joy | sensor_msgs/Joy (raw, the driver's layout) | control rate |
 | /teleop/command | geometry_msgs/TwistStamped (commanded EE velocity) | control rate |
 | /teleop/gripper_command | sensor_msgs/JointState (commanded width) | control rate |
@@ -56,7 +59,7 @@ MAX_CONTROL_HZ = 50.0  # the paper's teleop system controls the arm at up to 50 
 class Rates:
     control: float = 50.0  # Hz: Joy -> mapping -> limits -> IK step -> command
     record: float = 20.0  # Hz: proprio topics
-    camera: float = 30.0  # Hz: each camera
+    camera: float = 20.0  # Hz: each camera; the record rate, so frames and proprio share stamps
 
     def check(self) -> None:
         if not 0 < self.control <= MAX_CONTROL_HZ:

@@ -147,7 +147,8 @@ def test_control_loop_at_50hz_records_proprio_at_20hz_with_timing(tmp_path):
     assert len(stamps["/joy"]) == len(stamps["/teleop/command"]) == r["control_steps"] == 100
     assert len(stamps["/franka/joint_states"]) == r["record_steps"] == 40
     assert set(np.diff(stamps["/joy"])) == {20_000_000} and set(np.diff(stamps["/franka/joint_states"])) == {50_000_000}
-    assert len(stamps["/cameras/wrist/image_raw/compressed"]) == 60
+    for cam in ("right", "left", "top", "wrist"):  # synchronized video at the record rate, as the paper's
+        assert stamps[f"/cameras/{cam}/image_raw/compressed"] == stamps["/franka/joint_states"]
     with open(out, "rb") as f:
         meta = {m.name: m.metadata for m in make_reader(f).iter_metadata()}
     timing = json.loads(meta["timing"]["timing"])
