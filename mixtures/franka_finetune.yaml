@@ -9,7 +9,11 @@
 #
 # Sample: the paper's (25 consecutive history frames, 16-step chunks, q01/q99) with the right
 # camera as primary, the left as secondary and the wrist camera; the top-down camera is not a
-# slot. Idle anchors (no state dimension, joints in rad, gripper width and TCP pose, moving more
+# slot, because the fine-tune starts from the pretrained model (--init-from), whose current-view
+# slots are pretrain.yaml's three (primary, secondary, wrist): a fourth slot would be an input
+# pretraining never trained (Qwen: a fourth image block in the prompt) and, for the tiny
+# backbone, another shape of its per-slot view embeddings, which --init-from refuses.
+# The top camera stays in the store (observation.images.top) for a model trained with it. Idle anchors (no state dimension, joints in rad, gripper width and TCP pose, moving more
 # than 1e-3 over 10 frames: the operator holding still at the start, between sub-tasks and at the
 # end) are left out, as openpi's idle filter does for DROID.
 name: lola-finetune-franka

@@ -63,3 +63,22 @@ def test_spec_binds_and_fills_every_slot(store, spec):
         assert (f is None) == (not plan.spec.filters_for(m.entry))
         if f is not None:
             assert len(f.kept) == f.frames  # nothing idle or no-op was planted
+
+
+def test_franka_spec_keeps_the_pretrained_view_slots_so_init_from_loads_and_a_top_slot_would_not(tmp_path):
+    import torch
+
+    from lola_data.errors import LolaDataError
+    from lola_data.mixture.spec import load_spec
+    from lola_data.train.config import load_config
+    from lola_data.train.model import LoLA
+    from lola_data.train.trainer import init_from
+
+    cfg = load_config("tiny").model
+    pre = load_spec(MIXTURES / "pretrain.yaml").sample.views
+    franka = load_spec(MIXTURES / "franka_finetune.yaml").sample.views
+    torch.save({"model": LoLA(cfg, views=len(pre)).state_dict()}, tmp_path / "checkpoint.pt")
+    init_from(LoLA(cfg, views=len(franka)), tmp_path)  # the fine-tune starts from the pretrained views
+    assert franka == pre
+    with pytest.raises(LolaDataError, match="vlm.view_embed"):  # with the top-down camera as a 4th slot
+        init_from(LoLA(cfg, views=len(franka) + 1), tmp_path)
