@@ -192,7 +192,8 @@ def load_episode(ep: SourceEpisode, plan: FeaturePlan, tasks: dict[int, str], fp
         else:
             ref = ep.videos.get(src_key)
             if ref is None or not ref.path.exists():
-                raise EpisodeSkip(f"episode {ep.index}: {src_key}: video {ref.path if ref else '(none listed)'} is missing")
+                where = ref.path if ref else "(none in the episodes table)"
+                raise EpisodeSkip(f"episode {ep.index}: {src_key}: video {where} is missing")
             try:
                 at, note = align(ep, src_key, ts, fps)
                 notes += [note] if note else []

@@ -160,7 +160,7 @@ class LeRobotSource:
                 data = self._path("data_path", chunk_index=r["data/chunk_index"], file_index=r["data/file_index"])
                 videos = {}
                 for k in self.video_keys:
-                    if f"videos/{k}/chunk_index" not in r:  # declared, never recorded: see camera_files
+                    if f"videos/{k}/chunk_index" not in r:  # declared, never recorded: see check_paths
                         continue
                     end = r.get(f"videos/{k}/to_timestamp")
                     videos[k] = VideoRef(self._path("video_path", video_key=k, chunk_index=r[f"videos/{k}/chunk_index"],
