@@ -108,6 +108,19 @@ def test_task_columns_follow_the_tasks_when_their_indices_are_renumbered(tmp_pat
         assert [r.tasks[t] for t in got["annotation.human.validity"]] == expected["validity"][e]
 
 
+def test_rename_view_renames_the_camera_in_the_kept_modality_json_too(gr00t, tmp_path):
+    import shutil
+
+    _, root, _ = gr00t
+    copy = tmp_path / "store" / "pnp"
+    shutil.copytree(root, copy)
+    assert main(["edit", str(copy), "rename-view", "ego_view", "primary"]) == 0
+    export_lerobot_v21(copy, tmp_path / "v21")
+    got = json.loads((tmp_path / "v21/meta/modality.json").read_text())
+    assert got["video"] == {"ego_view": {"original_key": "observation.images.primary"}}
+    assert {k: v for k, v in got.items() if k != "video"} == {k: v for k, v in MODALITY.items() if k != "video"}
+
+
 def test_export_refuses_a_kept_modality_json_naming_a_camera_the_dataset_lost(gr00t, tmp_path, capsys):
     _, root, _ = gr00t
     kept = json.loads((root / "lola" / "modality.json").read_text())

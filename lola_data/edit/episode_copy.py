@@ -16,9 +16,10 @@ from pathlib import Path
 import numpy as np
 
 from lola_data.errors import StoreError
+from lola_data.export import modality
 from lola_data.store import DatasetReader, DatasetSchema, DatasetWriter, FeatureSet, VideoEncoding
 from lola_data.store import layout
-from lola_data.store.atomic import atomic_write
+from lola_data.store.atomic import atomic_write, atomic_write_json
 from lola_data.store.seal import read_ledger
 from lola_data.store.staging import scratch_dir
 from lola_data.store.video_copy import copy_episode, probe
@@ -133,5 +134,9 @@ def copy_episodes(plan: CopyPlan, store: Path, name: str, schema: DatasetSchema,
         atomic_write(path, "".join(r + "\n" for r in sorted(rows, key=lambda x: json.loads(x)["key"])).encode())
     for extra in (plan.parts[0].root / layout.SIDECAR_DIR).iterdir():
         if extra.is_file() and extra.suffix != ".jsonl" and extra.name not in KEEP_OUT:
+            if extra.name == modality.KEPT_FILE and plan.rename:  # GR00T's file names the renamed camera
+                atomic_write_json(root / layout.SIDECAR_DIR / extra.name,
+                                  modality.renamed(json.loads(extra.read_text()), plan.rename))
+                continue
             shutil.copyfile(extra, root / layout.SIDECAR_DIR / extra.name)
     return copied

@@ -8,8 +8,9 @@ name: `wrist_roll`); `shoulder_pan.pos` -> `shoulder_pan`. A feature without nam
 slice named after it.
 
 A dataset converted from a GR00T set keeps the source's own file in `lola/modality.json`
-(`convert lerobot`, in the store's keys); `for_export` writes that back instead, after checking
-that every feature it names is still in the dataset (an edit may have renamed a view).
+(`convert lerobot`, in the store's keys; `edit rename-view` renames them with the view);
+`for_export` writes that back instead, after checking that every feature it names is still in
+the dataset.
 """
 
 from __future__ import annotations
@@ -78,6 +79,17 @@ def entry_key(section: str, name: str, entry: dict) -> str:
     return defaults.get(section, f"{section}.{name}")
 
 
+def renamed(kept: dict, rename: dict[str, str]) -> dict:
+    """A kept modality.json after features are renamed (`edit rename-view`): `{old key: new key}`."""
+    out = {}
+    for section, entries in kept.items():
+        out[section] = {}
+        for name, entry in entries.items():
+            key = entry_key(section, name, entry)
+            out[section][name] = {**entry, "original_key": rename[key]} if key in rename else entry
+    return out
+
+
 def for_export(root: Path, features: FeatureSet) -> dict:
     """The kept `lola/modality.json` when the dataset has one, else the one derived from names."""
     path = root / layout.SIDECAR_DIR / KEPT_FILE
@@ -90,6 +102,6 @@ def for_export(root: Path, features: FeatureSet) -> dict:
             key = entry_key(section, name, entry)
             if key not in have:
                 raise StoreError(f"{path}: {section}.{name} reads {key!r}, which the dataset does not have "
-                                 "(an edit renamed or dropped it): fix the file, or delete it to export one "
+                                 "(renamed or dropped since it was written): fix the file, or delete it to export one "
                                  "derived from the features' names")
     return kept
