@@ -7,6 +7,7 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 import pyarrow as pa
@@ -35,7 +36,11 @@ class MixOptions:
     report: Path | None = None
     dump_index: Path | None = None
     preview: Path | None = None
+    html: Path | None = None  # the browser report (lola_data/view/html.py)
     progress: bool = True
+    # called with each assembled batch and how many of its samples count, before the next batch
+    # is taken (pooled storages are reused): `view --spec` logs the very batches mix counts
+    on_batch: Callable[[dict, int], None] | None = None
 
 
 def _rows_of(batch: dict) -> Rows:
@@ -53,8 +58,10 @@ def _max_running_deviation(per_batch: list[np.ndarray], targets: np.ndarray) -> 
     return float(np.abs(running - delivered * targets[None, :]).max())
 
 
-def run_mix(spec: str | Path, store: str | Path, opt: MixOptions) -> dict:
-    plan = StreamPlan(store, spec, opt.batch_size, opt.seed, opt.allow_missing)
+def run_mix(spec: str | Path | StreamPlan, store: str | Path, opt: MixOptions) -> dict:
+    """`spec` may be a plan already made from spec, store and `opt`'s data flags (`view --spec`)."""
+    plan = spec if isinstance(spec, StreamPlan) else StreamPlan(store, spec, opt.batch_size, opt.seed,
+                                                                  opt.allow_missing)
     if plan.mixture.warning:
         print(f"lola-data: warning: {plan.mixture.warning}", file=sys.stderr)
     per_step = plan.per_rank(opt.world_size)
@@ -89,6 +96,8 @@ def run_mix(spec: str | Path, store: str | Path, opt: MixOptions) -> dict:
             rows = Rows(rows.global_index[:take], labels, rows.episode[:take], rows.frame[:take])
             if batch is not None:
                 audit.add(batch, take)
+                if opt.on_batch:
+                    opt.on_batch(batch, take)
             batch_counts = np.bincount(labels, minlength=len(present))
             if take == per_step:  # the running deviation is taken at whole-batch boundaries
                 per_batch.append(batch_counts)
@@ -122,6 +131,10 @@ def run_mix(spec: str | Path, store: str | Path, opt: MixOptions) -> dict:
         from lola_data.stream.preview import write_preview
 
         write_preview(opt.preview, plan, first_seen, report)
+    if opt.html:
+        from lola_data.view.html import write_html
+
+        write_html(opt.html, plan, report)
     if opt.strict and audit:
         audit.check_strict()
     return report

@@ -1,0 +1,64 @@
+"""Whole batches as Rerun columns: one `send_columns` call per entity per batch.
+
+Rerun's Python SDK encodes a tensor one row at a time (`rr.Tensor` refuses batches), which at
+five tensors a sample costs more than assembling the sample does. `tensor_column` builds the
+same Arrow array for a whole batch at once, field for field what `rr.Tensor(...).data` gives
+per row (tests/test_view_stream.py compares the two), so the viewer cannot tell them apart.
+
+Images: a batch holds channel-first frames, Rerun wants channel-last; `cv2.merge` interleaves
+the three planes several times faster than numpy's strided copy (measured 0.06 s vs 0.45 s for
+a batch of 64 histories of 25 frames of 112 px).
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pyarrow as pa
+
+
+def interleave(planes: np.ndarray) -> np.ndarray:
+    """[3, H, W] uint8 -> [H, W, 3], a new array."""
+    return cv2.merge([planes[0], planes[1], planes[2]])
+
+
+def strip(frames: np.ndarray) -> np.ndarray:
+    """[N, 3, h, w] uint8 -> one [h, N*w, 3] image, the frames side by side in order."""
+    n, _, h, w = frames.shape
+    return interleave(frames.transpose(1, 2, 0, 3).reshape(3, h, n * w))
+
+
+class _Arrow:
+    """The batch interface `rr.ComponentColumn` reads: a ready Arrow array and its descriptor."""
+
+    def __init__(self, array: pa.Array, descriptor):
+        self.array, self.descriptor = array, descriptor
+
+    def as_arrow_array(self) -> pa.Array:
+        return self.array
+
+    def component_descriptor(self):
+        return self.descriptor
+
+
+def tensor_column(values: np.ndarray, dim_names: list[str]):
+    """A `Tensor:data` column of `values[k]` (float32) per row k."""
+    import rerun as rr
+    from rerun._unions import build_dense_union
+    from rerun.components import TensorDataBatch
+
+    dt = TensorDataBatch._ARROW_DATATYPE
+    n, shape = values.shape[0], values.shape[1:]
+    flat = np.ascontiguousarray(values, np.float32).reshape(-1)
+    per_row = int(np.prod(shape))
+
+    def offsets(step: int) -> pa.Array:
+        return pa.array(np.arange(n + 1, dtype=np.int32) * step)
+
+    dims = pa.ListArray.from_arrays(offsets(len(shape)), pa.array(np.tile(np.array(shape, np.uint64), n)),
+                                    type=dt.field("shape").type)
+    names = pa.ListArray.from_arrays(offsets(len(shape)), pa.array(list(dim_names) * n), type=dt.field("names").type)
+    buffer = build_dense_union(dt.field("buffer").type, "F32", pa.ListArray.from_arrays(offsets(per_row), pa.array(flat)))
+    array = pa.StructArray.from_arrays([dims, names, buffer], fields=list(dt)).cast(dt)
+    descriptor = rr.Tensor.descriptor_data()
+    return rr.ComponentColumn(descriptor, _Arrow(array, descriptor))

@@ -1,0 +1,126 @@
+"""`lola-data view --spec SPEC --store STORE`: the training stream as a Rerun recording.
+
+The samples are the batches `mix` assembles (`run_mix` hands each one to `StreamLogger.add`
+before it takes the next), so the recording holds the very bytes training gets: same plan,
+same schedule, same assembler, same workers. Each sample is one step of the `sample` timeline
+(its global index in the stream); per sample:
+
+  slots/<slot>          the current view the model gets in that slot (zeros where masked)
+  slots/mask            1 where the slot holds a camera, 0 where it is masked; one series per slot
+  history/strip         the history frames side by side, oldest first
+  history/mask          1 for a real frame, 0 for padding before the episode start; per frame
+  history/dt            each history frame's offset from the anchor in seconds; per frame
+  actions/normalized    the action chunk as fed, [horizon, action_width]
+  actions/mask          its mask (1 real, 0 padding), same shape
+  actions/raw           the chunk's real rows and dimensions as stored, before normalization
+  state/normalized      the state vector as fed, with state/mask
+  sample                dataset, episode, frame, instruction and NaN/inf count, as text
+
+and, once, `mix/report`, `mix/fill_audit` and `mix/filters`: the tables `mix` prints.
+
+Rejected: logging through `rr.log` per sample (one call per entity per sample). Sending each
+batch column-wise (`send_columns`) costs one call per entity per batch, which is what keeps a
+view of N samples within twice the time `mix` takes for them (benchmarks/bench_view.py).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from lola_data.mixture.filters import render_filters
+from lola_data.stream.audit import render_audit
+from lola_data.stream.loader import StreamPlan
+from lola_data.stream.run import MixOptions, render_table, run_mix
+from lola_data.view.columns import interleave, strip, tensor_column
+from lola_data.view.recording import recording
+
+TIMELINE = "sample"
+
+
+class StreamLogger:
+    """Logs batches of the stream into a Rerun recording, column-wise per batch."""
+
+    def __init__(self, rec, plan: StreamPlan):
+        import rerun as rr
+
+        self.rr, self.rec, self.plan = rr, rec, plan
+        sample = plan.spec.sample
+        self.slots = list(sample.views)
+        self.sources = {src.index: src for src in plan.assembler.sources}
+        hist = [f"h{j:02d}" for j in range(sample.history_frames)]
+        for path, names in (("slots/mask", self.slots), ("history/mask", hist), ("history/dt", hist)):
+            rec.log(path, rr.SeriesLines(names=names), static=True)
+
+    def add(self, batch: dict, take: int) -> None:
+        """Log the first `take` samples of `batch`; everything is copied out before returning,
+        since the batch's storage is reused for a later batch."""
+        rr, rec = self.rr, self.rec
+        gidx = batch["global_index"][:take].numpy().copy()
+        index = rr.TimeColumn(TIMELINE, sequence=gidx)
+        images = batch["images"][:take].numpy()  # [n, V, 3, H, W]
+        for v, slot in enumerate(self.slots):
+            self._images(f"slots/{slot}", index, np.stack([interleave(images[b, v]) for b in range(take)]))
+        hist = batch["history"][:take].numpy()  # [n, N, 3, h, w]
+        self._images("history/strip", index, np.stack([strip(hist[b]) for b in range(take)]))
+        for path, key in (("slots/mask", "image_mask"), ("history/mask", "history_mask"), ("history/dt", "history_dt")):
+            rec.send_columns(path, indexes=[index],
+                             columns=rr.Scalars.columns(scalars=batch[key][:take].numpy().astype(np.float64)))
+        for path, key, dims in (("actions/normalized", "actions", ["step", "dim"]),
+                                ("actions/mask", "action_mask", ["step", "dim"]),
+                                ("state/normalized", "state", ["dim"]), ("state/mask", "state_mask", ["dim"])):
+            rec.send_columns(path, indexes=[index], columns=[tensor_column(batch[key][:take].numpy(), dims)])
+        self._raw_actions(batch, gidx)
+        texts = []
+        for b in range(take):
+            src = self.sources[int(batch["dataset_index"][b])]
+            texts.append(f"**{src.name}** episode {int(batch['episode_index'][b])} frame "
+                         f"{int(batch['frame_index'][b])} (sample {int(gidx[b])})\n\n"
+                         f"instruction: {batch['instruction'][b]!r}\n\n"
+                         f"NaN/inf masked: {int(batch['non_finite'][b])}")
+        rec.send_columns("sample", indexes=[index],
+                         columns=rr.TextDocument.columns(text=texts, media_type=["text/markdown"] * take))
+
+    def _raw_actions(self, batch: dict, gidx: np.ndarray) -> None:
+        """The chunk's real steps and dimensions as the store holds them (the sampling cache's
+        array, before normalization); one column per chunk shape in the batch."""
+        groups: dict[tuple, list] = {}
+        for b in range(len(gidx)):
+            src = self.sources[int(batch["dataset_index"][b])]
+            e, t = int(batch["episode_index"][b]), int(batch["frame_index"][b])
+            first, length = (int(x) for x in src.episodes[e])
+            raw = np.asarray(src.cache.action[first + t:first + t + min(src.horizon, length - t)], np.float32)
+            groups.setdefault(raw.shape, []).append((gidx[b], raw))
+        for rows in groups.values():
+            index = self.rr.TimeColumn(TIMELINE, sequence=np.array([g for g, _ in rows]))
+            self.rec.send_columns("actions/raw", indexes=[index],
+                                  columns=[tensor_column(np.stack([r for _, r in rows]), ["step", "dim"])])
+
+    def _images(self, path: str, index, pixels: np.ndarray) -> None:
+        rr = self.rr
+        n, h, w, _ = pixels.shape
+        self.rec.log(path, rr.Image.from_fields(format=rr.components.ImageFormat(
+            width=w, height=h, color_model="RGB", channel_datatype="U8")), static=True)
+        self.rec.send_columns(path, indexes=[index], columns=rr.Image.columns(buffer=pixels.reshape(n, -1)))
+
+    def finish(self, report: dict) -> None:
+        rr = self.rr
+        self.rec.log("mix/report", rr.TextDocument(render_table(report)), static=True)
+        if report["fill"]:
+            self.rec.log("mix/fill_audit", rr.TextDocument(render_audit(report["fill"])), static=True)
+        if report["filters"]:
+            self.rec.log("mix/filters", rr.TextDocument(render_filters(report["filters"])), static=True)
+
+
+def view_stream(spec: Path, store: Path, opt: MixOptions, out: Path | None) -> dict:
+    """Run `mix` with `opt` and record every sample it assembles; returns the mix report."""
+    if opt.index_only:
+        raise ValueError("a view needs assembled samples")
+    plan = StreamPlan(store, spec, opt.batch_size, opt.seed, opt.allow_missing)
+    with recording(f"stream {plan.spec.name} seed {plan.seed}", out) as rec:
+        logger = StreamLogger(rec, plan)
+        opt.on_batch = logger.add
+        report = run_mix(plan, store, opt)
+        logger.finish(report)
+    return report
