@@ -15,6 +15,7 @@ from lola_data.cli_args import (DefaultsHelpFormatter, OneLineParser, check_name
                                 store_datasets)
 from lola_data.cli_convert import add_convert
 from lola_data.cli_edit import add_edit, add_export
+from lola_data.cli_view import add_view
 from lola_data.errors import LolaDataError
 
 UNEXPECTED_EXIT = 70  # EX_SOFTWARE: an exception no check anticipated is a defect of lola-data
@@ -214,9 +215,9 @@ def _mix(args: argparse.Namespace) -> None:
     opt = MixOptions(samples=args.samples, seed=args.seed, rank=args.rank, world_size=args.world_size,
                      start_step=args.start_step, batch_size=args.batch_size, allow_missing=args.allow_missing,
                      index_only=args.index_only, strict=args.strict, workers=args.workers, report=args.report,
-                     dump_index=args.dump_index, preview=args.preview)
+                     dump_index=args.dump_index, preview=args.preview, html=args.html)
     run_mix(args.spec, args.store, opt)
-    for what, p in (("report", opt.report), ("index", opt.dump_index), ("preview", opt.preview)):
+    for what, p in (("report", opt.report), ("index", opt.dump_index), ("preview", opt.preview), ("html", opt.html)):
         if p:
             print(f"{what}: {p}")
 
@@ -234,6 +235,8 @@ def _add_mix(sub) -> None:
     s.add_argument("--dump-index", type=output_file, metavar="PARQUET", help="write one parquet row per sample here")
     s.add_argument("--preview", type=output_file, metavar="PNG",
                    help="write a PNG: one row per dataset and target vs realized fractions")
+    s.add_argument("--html", type=output_file, metavar="HTML",
+                   help="write a self-contained browser report: targets vs realized, fill audit, filters, samples")
     s.add_argument("--index-only", action="store_true", help="schedule only; skip frame decoding and assembly")
     s.add_argument("--strict", action="store_true",
                    help="fail when a dataset leaves a view slot empty (unless the spec maps it to null) or has NaN/inf")
@@ -333,6 +336,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_edit(sub)
     _add_cache(sub)
     _add_bench(sub)
+    add_view(sub)
 
     _add_train(sub)
     _add_teleop(sub)

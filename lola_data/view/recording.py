@@ -31,7 +31,11 @@ def recording(recording_id: str, out: Path | None) -> Iterator:
     try:
         yield rec
         rec.flush()
-    finally:
+    except BaseException:
         rec.disconnect()
+        if tmp is not None:
+            tmp.unlink(missing_ok=True)
+        raise
+    rec.disconnect()
     if tmp is not None:
         os.replace(tmp, out)
