@@ -10,7 +10,7 @@ LEROBOT_VENV := .venv-lerobot
 LEROBOT_STAMP := $(LEROBOT_VENV)/.installed
 PYTHON312 ?= $(shell pyenv root 2>/dev/null)/versions/3.12.1/bin/python
 
-.PHONY: demo test compat bench clean
+.PHONY: demo test compat bench clean chromium
 
 # Stale when pyproject.toml changes: the venv is rebuilt from scratch.
 $(STAMP): pyproject.toml
@@ -18,7 +18,7 @@ $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q torch==2.13.0
-	$(PY) -m pip install -q -e ".[test,ray,qwen]"
+	$(PY) -m pip install -q -e ".[test,ray,qwen,view]"
 	touch $(STAMP)
 
 $(LEROBOT_STAMP):
@@ -31,10 +31,14 @@ $(LEROBOT_STAMP):
 demo: $(STAMP)
 	$(VENV)/bin/lola-data demo --out build/demo
 
-test: $(STAMP)
+# the browser the report tests drive through Playwright (never `playwright install`: no downloads)
+chromium:
+	@test -x /usr/bin/chromium || { apt-get update -q && apt-get install -y -q chromium; }
+
+test: $(STAMP) chromium
 	$(PY) -m pytest -q
 
-compat: $(STAMP) $(LEROBOT_STAMP)
+compat: $(STAMP) $(LEROBOT_STAMP) chromium
 	LEROBOT_PYTHON=$(abspath $(LEROBOT_VENV))/bin/python $(PY) -m pytest -q tests/compat -o addopts=""
 
 bench: $(STAMP) $(LEROBOT_STAMP)

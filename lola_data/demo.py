@@ -6,8 +6,8 @@ produced); generate two small RLDS datasets in the real TFDS on-disk format and 
 with `convert oxe`; generate a small AgiBot World raw release (two tasks, one episode with a
 short action array, one corrupt) and convert it with `convert agibot`; record two scripted Xbox-teleop episodes on
 the simulated FR3 to MCAP and convert them with `convert franka`; validate the store, print its inspect table, build the sampling caches,
-and mix everything with `mixtures/demo.yaml` exactly as training would (report, index and
-preview); train the tiny LoLA on that stream and draw its loss curve; fine-tune that run on the
+and mix everything with `mixtures/demo.yaml` exactly as training would (report, index,
+preview and browser report), and record the stream's first samples for Rerun (stream.rrd); train the tiny LoLA on that stream and draw its loss curve; fine-tune that run on the
 Franka data alone (`--init-from`, `mixtures/franka_finetune.yaml`); convert a generated LIBERO
 release, mix it with `mixtures/libero.yaml` and its no-op filter (demo_libero.py), and fine-tune
 the pretrained run on it too.
@@ -109,6 +109,22 @@ def _write(store: Path, name: str, cameras: tuple[str, ...], fps: int, episodes:
     return episodes * length
 
 
+VIEW_SAMPLES = 128  # the first two batches of the stream, in Rerun: enough to scrub through, quick to write
+
+
+def _view_stream(store: Path, out: Path) -> None:
+    """The stream's first samples as a Rerun recording, where the [view] extra is installed."""
+    try:
+        import rerun  # noqa: F401
+    except ImportError:
+        print(f"      skipped {out.name}: `lola-data view` needs the [view] extra (pip install 'lola-data[view]')")
+        return
+    from lola_data.view.stream import view_stream
+
+    view_stream(DEMO_SPEC, store, MixOptions(samples=VIEW_SAMPLES, progress=False), out)
+    print(f"stream in Rerun ({VIEW_SAMPLES} samples, `rerun {out.name}` opens it): {out}")
+
+
 MARKER = ".lola-data-demo"  # marks a folder as demo output, which the next demo may replace
 
 
@@ -165,9 +181,11 @@ def run(out: Path, length: int = 40, seed: int = 0, samples: int = 2048, train_s
         print(f"      {name}: {sum(m['bytes'].values()) / 2**20:.1f} MiB in {m['build_seconds']}s")
     print(f"[8/9] mixing {samples} samples with {DEMO_SPEC.name}, assembled exactly as training would")
     opt = MixOptions(samples=samples, report=reports / "mix.json", dump_index=reports / "mix-index.parquet",
-                     preview=reports / "mix-preview.png")
+                     preview=reports / "mix-preview.png", html=reports / "mix.html")
     mix = run_mix(DEMO_SPEC, store, opt)
-    print(f"mix report: {opt.report}\nmix index: {opt.dump_index}\nmix preview: {opt.preview}")
+    print(f"mix report: {opt.report}\nmix index: {opt.dump_index}\nmix preview: {opt.preview}\n"
+          f"mix browser report: {opt.html}")
+    _view_stream(store, reports / "stream.rrd")
     print(f"[9/9] training the tiny LoLA (SALR + flow-matching expert) for {train_steps} steps on the same stream")
     cfg = replace(load_config("tiny"), steps=train_steps, log_every=10, ckpt_every=train_steps)
     run = train(cfg, store, DEMO_SPEC, out / "train")
