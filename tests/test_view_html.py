@@ -5,30 +5,22 @@ the samples it shows are the run's first samples per dataset, and a screenshot i
 from __future__ import annotations
 
 import json
-import os
-from pathlib import Path
 
 import cv2
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
+from browser_helpers import offsite, render
 from stream_helpers import spec_text, two_dataset_store
 
 from lola_data.cli import main
 
-sync_playwright = pytest.importorskip("playwright.sync_api", reason="the test extra's playwright is missing").sync_playwright
-CHROMIUM = Path("/usr/bin/chromium")  # Debian's package; `make test` installs it when missing
-ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-        "--disable-component-update", "--disable-sync"]
 SAMPLES = 48
-SCREENSHOTS = os.environ.get("LOLA_DATA_SCREENSHOTS")  # a folder: also keep the screenshot there (docs/img)
 
 
 @pytest.fixture(scope="module")
 def page_and_report(tmp_path_factory):
-    if not CHROMIUM.exists():
-        pytest.skip(f"{CHROMIUM} is missing: `apt-get install -y chromium` (make test does)")
     root = tmp_path_factory.mktemp("view_html")
     store = two_dataset_store(root)
     (root / "drop.txt").write_text("# episode 2 of arm is dropped\n2\n")
@@ -39,17 +31,7 @@ def page_and_report(tmp_path_factory):
     html, report, index = root / "mix.html", root / "mix.json", root / "index.parquet"
     assert main(["mix", "--spec", str(spec), "--store", str(store), "--samples", str(SAMPLES), "--workers", "0",
                  "--report", str(report), "--dump-index", str(index), "--html", str(html)]) == 0
-    seen = {"console": [], "requests": []}
-    with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=str(CHROMIUM), args=ARGS)
-        page = browser.new_page(viewport={"width": 1400, "height": 1000})
-        page.on("console", lambda m: seen["console"].append(f"{m.type}: {m.text}"))
-        page.on("pageerror", lambda e: seen["console"].append(f"pageerror: {e}"))
-        page.on("request", lambda r: seen["requests"].append(r.url))
-        page.goto(html.as_uri())
-        page.wait_for_load_state("load")
-        page.wait_for_function("document.body.hasAttribute('data-images-ok')")
-        dom = page.evaluate("""() => {
+    seen = render(html, """() => {
           const cells = sel => Array.from(document.querySelectorAll(sel)).map(td => ({
             dataset: td.closest('tr').dataset.dataset, field: td.dataset.field, filter: td.dataset.filter || null,
             value: Number(td.dataset.value), text: td.textContent.trim()}));
@@ -57,7 +39,6 @@ def page_and_report(tmp_path_factory):
                   filters: cells('#filters td[data-field]'),
                   bars: Array.from(document.querySelectorAll('#fractions rect.bar')).map(r => ({
                     dataset: r.dataset.dataset, field: r.dataset.field, value: Number(r.dataset.value)})),
-                  imagesOk: document.body.dataset.imagesOk,
                   samples: Array.from(document.querySelectorAll('section.dataset')).map(s => ({
                     dataset: s.dataset.dataset,
                     shown: Array.from(s.querySelectorAll('.sample')).map(x => ({
@@ -65,18 +46,14 @@ def page_and_report(tmp_path_factory):
                       pads: x.querySelectorAll('.history > .pad').length,
                       nocam: x.querySelectorAll('.nocam').length, text: x.querySelector('.meta').textContent}))}))};
         }""")
-        shot = page.screenshot(full_page=False)
-        browser.close()
-    if SCREENSHOTS:
-        Path(SCREENSHOTS, "mix-html.png").write_bytes(shot)
-    return dom, json.loads(report.read_text()), seen, shot, pq.read_table(index).to_pylist()
+    return seen["dom"], json.loads(report.read_text()), seen, seen["shot"], pq.read_table(index).to_pylist()
 
 
 def test_the_page_renders_offline_without_console_errors(page_and_report):
     dom, _, seen, _, _ = page_and_report
     assert seen["console"] == []
-    assert dom["imagesOk"] == "true"  # the page's own check that every inline picture decoded
-    assert [u for u in seen["requests"] if not u.startswith(("file://", "data:"))] == []
+    assert seen["images_ok"] == "true"  # the page's own check that every inline picture decoded
+    assert offsite(seen["requests"]) == []
 
 
 def _pct(text: str) -> float:

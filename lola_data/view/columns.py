@@ -7,7 +7,7 @@ per row (tests/test_view_stream.py compares the two), so the viewer cannot tell 
 
 Images: a batch holds channel-first frames, Rerun wants channel-last; `cv2.merge` interleaves
 the three planes several times faster than numpy's strided copy (measured 0.06 s vs 0.45 s for
-a batch of 64 histories of 25 frames of 112 px).
+a batch of 64 histories of 25 frames of 112 px), straight into the array Arrow then wraps.
 """
 
 from __future__ import annotations
@@ -17,15 +17,15 @@ import numpy as np
 import pyarrow as pa
 
 
-def interleave(planes: np.ndarray) -> np.ndarray:
-    """[3, H, W] uint8 -> [H, W, 3], a new array."""
-    return cv2.merge([planes[0], planes[1], planes[2]])
+def interleave(planes: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """[3, H, W] uint8 -> [H, W, 3], into `out` when given (a contiguous array of that shape)."""
+    return cv2.merge([planes[0], planes[1], planes[2]], dst=out)
 
 
-def strip(frames: np.ndarray) -> np.ndarray:
+def strip(frames: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
     """[N, 3, h, w] uint8 -> one [h, N*w, 3] image, the frames side by side in order."""
     n, _, h, w = frames.shape
-    return interleave(frames.transpose(1, 2, 0, 3).reshape(3, h, n * w))
+    return interleave(frames.transpose(1, 2, 0, 3).reshape(3, h, n * w), out)
 
 
 class _Arrow:
@@ -61,4 +61,18 @@ def tensor_column(values: np.ndarray, dim_names: list[str]):
     buffer = build_dense_union(dt.field("buffer").type, "F32", pa.ListArray.from_arrays(offsets(per_row), pa.array(flat)))
     array = pa.StructArray.from_arrays([dims, names, buffer], fields=list(dt)).cast(dt)
     descriptor = rr.Tensor.descriptor_data()
+    return rr.ComponentColumn(descriptor, _Arrow(array, descriptor))
+
+
+def image_column(pixels: np.ndarray):
+    """An `Image:buffer` column of `pixels[k]` ([H, W, 3] uint8, contiguous) per row, handed to
+    Arrow without a copy (`rr.Image.columns` flattens the whole batch once more)."""
+    import rerun as rr
+    from rerun.components import ImageBufferBatch
+
+    n = pixels.shape[0]
+    per_row = pixels[0].size
+    array = pa.ListArray.from_arrays(pa.array(np.arange(n + 1, dtype=np.int32) * per_row), pa.array(pixels.reshape(-1)),
+                                     type=ImageBufferBatch._ARROW_DATATYPE)
+    descriptor = rr.Image.descriptor_buffer()
     return rr.ComponentColumn(descriptor, _Arrow(array, descriptor))

@@ -33,7 +33,7 @@ from lola_data.mixture.filters import render_filters
 from lola_data.stream.audit import render_audit
 from lola_data.stream.loader import StreamPlan
 from lola_data.stream.run import MixOptions, render_table, run_mix
-from lola_data.view.columns import interleave, strip, tensor_column
+from lola_data.view.columns import image_column, interleave, strip, tensor_column
 from lola_data.view.recording import recording
 
 TIMELINE = "sample"
@@ -49,6 +49,7 @@ class StreamLogger:
         sample = plan.spec.sample
         self.slots = list(sample.views)
         self.sources = {src.index: src for src in plan.assembler.sources}
+        self.formats: dict[str, tuple[int, int]] = {}
         hist = [f"h{j:02d}" for j in range(sample.history_frames)]
         for path, names in (("slots/mask", self.slots), ("history/mask", hist), ("history/dt", hist)):
             rec.log(path, rr.SeriesLines(names=names), static=True)
@@ -60,10 +61,18 @@ class StreamLogger:
         gidx = batch["global_index"][:take].numpy().copy()
         index = rr.TimeColumn(TIMELINE, sequence=gidx)
         images = batch["images"][:take].numpy()  # [n, V, 3, H, W]
+        _, _, _, h, w = images.shape
         for v, slot in enumerate(self.slots):
-            self._images(f"slots/{slot}", index, np.stack([interleave(images[b, v]) for b in range(take)]))
+            pixels = np.empty((take, h, w, 3), np.uint8)
+            for b in range(take):
+                interleave(images[b, v], pixels[b])
+            self._images(f"slots/{slot}", index, pixels)
         hist = batch["history"][:take].numpy()  # [n, N, 3, h, w]
-        self._images("history/strip", index, np.stack([strip(hist[b]) for b in range(take)]))
+        _, frames, _, h, w = hist.shape
+        pixels = np.empty((take, h, frames * w, 3), np.uint8)
+        for b in range(take):
+            strip(hist[b], pixels[b])
+        self._images("history/strip", index, pixels)
         for path, key in (("slots/mask", "image_mask"), ("history/mask", "history_mask"), ("history/dt", "history_dt")):
             rec.send_columns(path, indexes=[index],
                              columns=rr.Scalars.columns(scalars=batch[key][:take].numpy().astype(np.float64)))
@@ -99,10 +108,12 @@ class StreamLogger:
 
     def _images(self, path: str, index, pixels: np.ndarray) -> None:
         rr = self.rr
-        n, h, w, _ = pixels.shape
-        self.rec.log(path, rr.Image.from_fields(format=rr.components.ImageFormat(
-            width=w, height=h, color_model="RGB", channel_datatype="U8")), static=True)
-        self.rec.send_columns(path, indexes=[index], columns=rr.Image.columns(buffer=pixels.reshape(n, -1)))
+        _, h, w, _ = pixels.shape
+        if self.formats.get(path) != (h, w):  # static: once per entity, again only if the size changed
+            self.rec.log(path, rr.Image.from_fields(format=rr.components.ImageFormat(
+                width=w, height=h, color_model="RGB", channel_datatype="U8")), static=True)
+            self.formats[path] = (h, w)
+        self.rec.send_columns(path, indexes=[index], columns=[image_column(pixels)])
 
     def finish(self, report: dict) -> None:
         rr = self.rr

@@ -1,0 +1,42 @@
+"""A page opened in Debian's Chromium, headless, driven by Playwright (never `playwright install`)."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+sync_playwright = pytest.importorskip("playwright.sync_api", reason="the test extra's playwright is missing").sync_playwright
+CHROMIUM = Path("/usr/bin/chromium")  # Debian's package; `make test` installs it when missing
+ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+        "--disable-component-update", "--disable-sync"]
+SCREENSHOTS = os.environ.get("LOLA_DATA_SCREENSHOTS")  # a folder: keep the screenshots there too (docs/img)
+
+
+def render(html: Path, evaluate: str = "() => null", viewport=(1400, 1000), keep_as: str | None = None) -> dict:
+    """Open `html` and wait for its own image check; returns console lines, requested URLs, what
+    `evaluate` returned, and a PNG screenshot of the first screen."""
+    if not CHROMIUM.exists():
+        pytest.skip(f"{CHROMIUM} is missing: `apt-get install -y chromium` (make test does)")
+    seen: dict = {"console": [], "requests": []}
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=str(CHROMIUM), args=ARGS)
+        page = browser.new_page(viewport={"width": viewport[0], "height": viewport[1]})
+        page.on("console", lambda m: seen["console"].append(f"{m.type}: {m.text}"))
+        page.on("pageerror", lambda e: seen["console"].append(f"pageerror: {e}"))
+        page.on("request", lambda r: seen["requests"].append(r.url))
+        page.goto(Path(html).absolute().as_uri())
+        page.wait_for_load_state("load")
+        page.wait_for_function("document.body.hasAttribute('data-images-ok')")
+        seen["images_ok"] = page.evaluate("document.body.dataset.imagesOk")
+        seen["dom"] = page.evaluate(evaluate)
+        seen["shot"] = page.screenshot(full_page=False)
+        browser.close()
+    if SCREENSHOTS and keep_as:
+        Path(SCREENSHOTS, keep_as).write_bytes(seen["shot"])
+    return seen
+
+
+def offsite(requests: list[str]) -> list[str]:
+    return [u for u in requests if not u.startswith(("file://", "data:"))]
