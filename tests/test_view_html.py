@@ -16,7 +16,7 @@ from stream_helpers import spec_text, two_dataset_store
 
 from lola_data.cli import main
 
-SAMPLES = 48
+SAMPLES = 46  # not a whole number of batches of 12, so realized fractions differ from the targets
 
 
 @pytest.fixture(scope="module")
@@ -75,6 +75,7 @@ def test_the_fractions_table_and_chart_equal_the_json_report(page_and_report):
     assert sorted((b["dataset"], b["field"], b["value"]) for b in dom["bars"]) == sorted(
         (n, f, d[f]) for n, d in want.items() for f in ("target_fraction", "fraction"))
     assert sum(want[n]["count"] for n in want) == SAMPLES
+    assert any(d["fraction"] != d["target_fraction"] for d in want.values())  # the two columns can be told apart
 
 
 def test_the_fill_audit_and_filter_tables_equal_the_json_report(page_and_report):

@@ -7,12 +7,15 @@ frames per episode as the store's episode table and in total as `inspect` prints
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
+import cv2
+import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from browser_helpers import offsite, render
-from rerun_helpers import entity_rows, recordings, rr
+from browser_helpers import SCREENSHOTS, offsite, render
+from rerun_helpers import entity_rows, recordings, rr, static_values, values
 
 from lola_data.cli import main
 from lola_data.demo import VIEW_SAMPLES, run
@@ -67,11 +70,47 @@ def test_the_demo_stream_recording_reads_back_with_one_row_per_sample(demo):
     assert dict(images) == {p: VIEW_SAMPLES for p in ("/slots/primary", "/slots/secondary", "/slots/wrist",
                                                       "/history/strip")}
     assert entity_rows(path, "TextDocument:text")["/sample"] == VIEW_SAMPLES
+    sheet = _sheet(path, samples=(0, 1, 2))
+    assert sheet.std() > 10  # pictures, not blank tiles
+    if SCREENSHOTS:  # the README's picture of stream.rrd: its pixels as Rerun's reader returns them
+        cv2.imwrite(str(Path(SCREENSHOTS, "stream-rrd.png")), cv2.cvtColor(sheet, cv2.COLOR_RGB2BGR))
+
+
+def _image(path, entity: str, sample: int) -> np.ndarray:
+    fmt = static_values(path, entity, "Image:format")[0]
+    buffer = values(path, entity, "Image:buffer", "sample")[sample][0]
+    return np.array(buffer, np.uint8).reshape(fmt["height"], fmt["width"], 3)
+
+
+def _sheet(path, samples) -> np.ndarray:
+    """Per sample: its text line, the three view slots, then the history strip in two rows, all
+    decoded from the .rrd by Rerun's reader (not a screenshot of the Rerun viewer, which needs a
+    GPU or a display this machine lacks)."""
+    texts = values(path, "/sample", "TextDocument:text", "sample")
+    rows = []
+    for g in samples:
+        views = np.concatenate([_image(path, f"/slots/{s}", g) for s in ("primary", "secondary", "wrist")], axis=1)
+        strip = _image(path, "/history/strip", g)
+        half = 13 * strip.shape[0]
+        hist = [strip[:, :half], np.pad(strip[:, half:], ((0, 0), (0, 2 * half - strip.shape[1]), (0, 0)),
+                                        constant_values=255)]
+        width = max(views.shape[1], half)
+        band = np.full((22, width, 3), 255, np.uint8)
+        line = texts[g][0].replace("**", "").replace("\n\n", "  |  ")
+        cv2.putText(band, f"slots primary / secondary / wrist, then history/strip (25 frames, oldest first): {line}",
+                    (4, 16), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (20, 20, 20), 1, cv2.LINE_AA)
+        parts = [band, views, *hist]
+        rows += [np.pad(p, ((0, 0), (0, width - p.shape[1]), (0, 0)), constant_values=255) for p in parts]
+        rows.append(np.full((10, width, 3), 255, np.uint8))
+    title = np.full((26, rows[0].shape[1], 3), 255, np.uint8)
+    cv2.putText(title, "reports/stream.rrd read back with rerun.chunk.RrdReader (not the Rerun viewer)", (4, 18),
+                cv2.FONT_HERSHEY_SIMPLEX, 0.55, (0, 0, 160), 1, cv2.LINE_AA)
+    return np.concatenate([title, *rows], axis=0)
 
 
 def test_the_demo_browser_report_renders_offline_with_every_dataset(demo):
     seen = render(demo / "reports" / "mix.html", "() => Array.from(document.querySelectorAll("
-                  "'section.dataset')).map(s => s.dataset.dataset)", keep_as="mix-html.png")
+                  "'section.dataset')).map(s => s.dataset.dataset)", viewport=(1400, 1500), keep_as="mix-html.png")
     assert seen["console"] == [] and seen["images_ok"] == "true" and offsite(seen["requests"]) == []
     report = json.loads((demo / "reports" / "mix.json").read_text())
     assert seen["dom"] == [d["name"] for d in report["datasets"] if d["count"]]
