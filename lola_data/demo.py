@@ -7,7 +7,8 @@ with `convert oxe`; generate a small AgiBot World raw release (two tasks, one ep
 short action array, one corrupt) and convert it with `convert agibot`; record two scripted Xbox-teleop episodes on
 the simulated FR3 to MCAP and convert them with `convert franka`; validate the store, print its inspect table, build the sampling caches,
 and mix everything with `mixtures/demo.yaml` exactly as training would (report, index,
-preview and browser report), and record the stream's first samples for Rerun (stream.rrd); train the tiny LoLA on that stream and draw its loss curve; fine-tune that run on the
+preview, browser report; its first samples for Rerun, stream.rrd); train the tiny LoLA on that
+stream and draw its loss curve; fine-tune that run on the
 Franka data alone (`--init-from`, `mixtures/franka_finetune.yaml`); convert a generated LIBERO
 release, mix it with `mixtures/libero.yaml` and its no-op filter (demo_libero.py), and fine-tune
 the pretrained run on it too.

@@ -13,7 +13,7 @@ from lola_data.cli import main
 from lola_data.store.reader import DatasetReader
 from lola_data.stream.loader import make_dataloader
 
-SAMPLES = 30  # two whole batches of 12 and a cut one
+SAMPLES = 54  # four whole batches of 12 and a cut one: more than the in-process pool holds (3), so storages are reused
 
 
 @pytest.fixture(scope="module")

@@ -42,14 +42,14 @@ class _Arrow:
 
 
 def tensor_column(values: np.ndarray, dim_names: list[str]):
-    """A `Tensor:data` column of `values[k]` (float32) per row k."""
+    """A `Tensor:data` column of `values[k]` (as float32) per row k."""
     import rerun as rr
     from rerun._unions import build_dense_union
     from rerun.components import TensorDataBatch
 
     dt = TensorDataBatch._ARROW_DATATYPE
     n, shape = values.shape[0], values.shape[1:]
-    flat = np.ascontiguousarray(values, np.float32).reshape(-1)
+    flat = np.array(values, np.float32).reshape(-1)  # a copy: a batch's storage is reused after logging
     per_row = int(np.prod(shape))
 
     def offsets(step: int) -> pa.Array:

@@ -18,13 +18,18 @@ same schedule, same assembler, same workers. Each sample is one step of the `sam
 
 and, once, `mix/report`, `mix/fill_audit` and `mix/filters`: the tables `mix` prints.
 
-Rejected: logging through `rr.log` per sample (one call per entity per sample). Sending each
-batch column-wise (`send_columns`) costs one call per entity per batch, which is what keeps a
-view of N samples within twice the time `mix` takes for them (benchmarks/bench_view.py).
+Rejected: logging through `rr.log` per sample (one call per entity per sample, and Rerun
+encodes tensors a row at a time): about 7x the CPU of the mix it records. Each batch goes
+column-wise instead (`send_columns`, one call per entity per batch, columns built whole in
+view/columns.py). What remains is Rerun's encoding of the raw pixels, 1.4 MB per demo sample:
+a view of 1,000 demo samples takes 4.6x the mix's time, over the 2x target
+(benchmarks/bench_view.py, docs/benchmarks.md). Lossy thumbnails would be cheaper but would
+break "the bytes training gets".
 """
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -126,12 +131,9 @@ class StreamLogger:
 
 def view_stream(spec: Path, store: Path, opt: MixOptions, out: Path | None) -> dict:
     """Run `mix` with `opt` and record every sample it assembles; returns the mix report."""
-    if opt.index_only:
-        raise ValueError("a view needs assembled samples")
     plan = StreamPlan(store, spec, opt.batch_size, opt.seed, opt.allow_missing)
     with recording(f"stream {plan.spec.name} seed {plan.seed}", out) as rec:
         logger = StreamLogger(rec, plan)
-        opt.on_batch = logger.add
-        report = run_mix(plan, store, opt)
+        report = run_mix(plan, store, replace(opt, index_only=False, on_batch=logger.add))
         logger.finish(report)
     return report
