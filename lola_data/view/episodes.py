@@ -56,7 +56,7 @@ def view_episodes(dataset: Path, episodes: list[int] | None, out: Path | None, p
     import rerun as rr
 
     reader = DatasetReader(dataset)
-    wanted = list(range(reader.num_episodes)) if episodes is None else episodes
+    wanted = list(range(reader.num_episodes)) if episodes is None else list(dict.fromkeys(episodes))
     for e in wanted:
         if not 0 <= e < reader.num_episodes:
             raise StoreError(f"{dataset}: --episodes {e}: the dataset has episodes 0..{reader.num_episodes - 1}")
