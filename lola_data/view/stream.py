@@ -42,6 +42,10 @@ from lola_data.view.columns import image_column, interleave, strip, tensor_colum
 from lola_data.view.recording import recording
 
 TIMELINE = "sample"
+# Image chunks of at most this many bytes: Rerun's file writer costs several times more CPU per
+# byte on a chunk of a whole batch of histories (60 MB) than on chunks of a few MB
+# (benchmarks/bench_view.py); one image larger than this is a chunk of its own
+CHUNK_BYTES = 2 << 20
 
 
 class StreamLogger:
@@ -71,13 +75,13 @@ class StreamLogger:
             pixels = np.empty((take, h, w, 3), np.uint8)
             for b in range(take):
                 interleave(images[b, v], pixels[b])
-            self._images(f"slots/{slot}", index, pixels)
+            self._images(f"slots/{slot}", gidx, pixels)
         hist = batch["history"][:take].numpy()  # [n, N, 3, h, w]
         _, frames, _, h, w = hist.shape
         pixels = np.empty((take, h, frames * w, 3), np.uint8)
         for b in range(take):
             strip(hist[b], pixels[b])
-        self._images("history/strip", index, pixels)
+        self._images("history/strip", gidx, pixels)
         for path, key in (("slots/mask", "image_mask"), ("history/mask", "history_mask"), ("history/dt", "history_dt")):
             rec.send_columns(path, indexes=[index],
                              columns=rr.Scalars.columns(scalars=batch[key][:take].numpy().astype(np.float64)))
@@ -111,14 +115,17 @@ class StreamLogger:
             self.rec.send_columns("actions/raw", indexes=[index],
                                   columns=[tensor_column(np.stack([r for _, r in rows]), ["step", "dim"])])
 
-    def _images(self, path: str, index, pixels: np.ndarray) -> None:
+    def _images(self, path: str, index: np.ndarray, pixels: np.ndarray) -> None:
         rr = self.rr
         _, h, w, _ = pixels.shape
         if self.formats.get(path) != (h, w):  # static: once per entity, again only if the size changed
             self.rec.log(path, rr.Image.from_fields(format=rr.components.ImageFormat(
                 width=w, height=h, color_model="RGB", channel_datatype="U8")), static=True)
             self.formats[path] = (h, w)
-        self.rec.send_columns(path, indexes=[index], columns=[image_column(pixels)])
+        rows = max(1, CHUNK_BYTES // pixels[0].nbytes)
+        for k in range(0, len(pixels), rows):
+            self.rec.send_columns(path, indexes=[self.rr.TimeColumn(TIMELINE, sequence=index[k:k + rows])],
+                                  columns=[image_column(pixels[k:k + rows])])
 
     def finish(self, report: dict) -> None:
         rr = self.rr
