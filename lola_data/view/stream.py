@@ -18,13 +18,13 @@ same schedule, same assembler, same workers. Each sample is one step of the `sam
 
 and, once, `mix/report`, `mix/fill_audit` and `mix/filters`: the tables `mix` prints.
 
-Rejected: logging through `rr.log` per sample (one call per entity per sample, and Rerun
-encodes tensors a row at a time): about 7x the CPU of the mix it records. Each batch goes
+Rejected: `rr.log` per sample (one call per entity per sample; Rerun encodes tensors a row at
+a time): a first version that logged its tensors so took 7x the mix's time. Each batch goes
 column-wise instead (`send_columns`, one call per entity per batch, columns built whole in
-view/columns.py). What remains is Rerun's encoding of the raw pixels, 1.4 MB per demo sample:
-a view of 1,000 demo samples takes 4.6x the mix's time, over the 2x target
-(benchmarks/bench_view.py, docs/benchmarks.md). Lossy thumbnails would be cheaper but would
-break "the bytes training gets".
+view/columns.py), images in chunks of at most CHUNK_BYTES. What remains is the channel
+interleaving and Rerun's encoding of 1.4 MB of raw pixels per demo sample: a view of 1,000 demo
+samples takes 2.34x the mix's time, over the 2x target (benchmarks/bench_view.py,
+docs/benchmarks.md). Lossy thumbnails would be cheaper but would break "the bytes training gets".
 """
 
 from __future__ import annotations
