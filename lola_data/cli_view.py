@@ -8,6 +8,8 @@ from pathlib import Path
 from lola_data.cli_args import USAGE_EXIT, comma_ints, existing_dir, existing_file, nonneg_int, output_file, positive_int
 from lola_data.errors import LolaDataError
 
+DEFAULT_SAMPLES = 256  # enough to scrub through, quick to write (a view costs more than a mix)
+
 
 class ViewUsageError(LolaDataError):
     """Flags of the two forms of `view` mixed, or one form's required flag missing."""
@@ -54,9 +56,6 @@ def _view(args: argparse.Namespace) -> None:
                      workers=args.workers, allow_missing=args.allow_missing)
     report = view_stream(args.spec, args.store, opt, args.out)
     print(f"viewed {report['samples']} stream samples (seed {report['seed']}, batch {report['batch_size']}) -> {where}")
-
-
-DEFAULT_SAMPLES = 256
 
 
 def add_view(sub) -> None:
