@@ -11,8 +11,9 @@ next seal does. Seals are serialized by a lock in the staging folder.
 
 New episodes always go into new files (file indices after the last used), so no existing
 file is rewritten, unlike LeRobot's writer which re-muxes the growing mp4 per episode. Within
-one seal, episodes are ordered by their source key, so the result does not depend on how
-many processes staged them or in what order they finished.
+one seal, episodes are ordered by their source key, after the episodes already sealed (never
+renumbered): one seal after all writers staged gives key order however many processes staged
+them; writers that each seal as they go give key order within each seal, seal order across.
 """
 
 from __future__ import annotations

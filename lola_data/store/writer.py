@@ -12,6 +12,9 @@ Each episode is identified by a source key (a string that sorts in the order epi
 appear, e.g. "shard-00003/000017"). Keys already sealed or staged are reported by `done`, so
 re-running an interrupted conversion continues where it stopped. Several writers (processes,
 Ray workers) may write one dataset at once: they stage independently and seals are serialized.
+Each seal appends its episodes in key order after those already sealed, so for key order over
+the whole dataset the writers stage only (`auto_seal=False`, `close(seal_staged=False)`) and
+one seal follows (docs/store.md, "Several writers").
 """
 
 from __future__ import annotations
