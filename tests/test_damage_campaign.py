@@ -238,8 +238,12 @@ def base_store(tmp_path_factory):
     return root
 
 
-@pytest.mark.parametrize("case", CASES, ids=[c.name for c in CASES])
-def test_damage_is_an_error_a_recorded_skip_or_an_audit_entry(case, base_store, tmp_path, capsys):
+OBSERVED: dict[str, str | None] = {}  # case -> what the library said (None: the case failed)
+
+
+def _run_case(case: Case, base_store: Path, tmp_path: Path, capsys) -> str:
+    """Damage a copy of the store, run the command; returns the library's diagnosis (the error
+    line, the skip reason or the audit entry), with this case's folder written as TMP."""
     store = tmp_path / "store"
     shutil.copytree(base_store, store, copy_function=shutil.copy2)  # copy2 keeps times: the copy's caches stay fresh
     work = tmp_path / "work"
@@ -259,22 +263,46 @@ def test_damage_is_an_error_a_recorded_skip_or_an_audit_entry(case, base_store, 
     if case.outcome == "error":
         assert code == 1 and len(lines) == 1, err
         assert case.expect in lines[0], lines[0]
+        said = lines[0]
     else:
         assert code == 0 and not lines, err
         reports = sorted((work / "agibot-store" / ".reports").glob("*.json")) if case.outcome == "skip" else \
             [work / "report.json"]
         report = json.loads(reports[-1].read_text())
         if case.outcome == "skip":
-            assert any(case.expect in s["reason"] for s in report["skipped"]), report["skipped"]
+            reasons = [s["reason"] for s in report["skipped"] if case.expect in s["reason"]]
+            assert reasons, report["skipped"]
+            said = reasons[0]
         else:
             fill = {r["dataset"]: r for r in report["fill"]}
             if case.name == "NaN state":
                 assert fill["arm"]["non_finite"] > 0
+                said = f"audit arm non_finite {fill['arm']['non_finite']}"
             else:
                 assert fill["duo"]["views_filled"]["secondary"] == 0.0
+                said = f"audit duo views_filled {fill['duo']['views_filled']}"
     # Whatever happened, the datasets nobody damaged are still valid.
     validate_dataset(store / "duo")
+    return said.replace(str(tmp_path), "TMP")
 
 
-def test_the_campaign_covers_at_least_15_kinds():
-    assert len({c.name for c in CASES}) >= 15
+@pytest.mark.parametrize("case", CASES, ids=[c.name for c in CASES])
+def test_damage_is_an_error_a_recorded_skip_or_an_audit_entry(case, base_store, tmp_path, capsys):
+    OBSERVED[case.name] = None
+    OBSERVED[case.name] = _run_case(case, base_store, tmp_path, capsys)
+
+
+def test_the_library_tells_at_least_15_kinds_of_damage_apart(base_store, tmp_path_factory, capsys):
+    """Counted from what the library said, not from the table: each case must have ended as
+    expected, and the diagnoses must differ (one generic error for everything counts once).
+    Cases the run above did not reach (this test run alone) are run here."""
+    for case in CASES:
+        if case.name not in OBSERVED:
+            try:
+                OBSERVED[case.name] = _run_case(case, base_store, tmp_path_factory.mktemp("case"), capsys)
+            except AssertionError:
+                OBSERVED[case.name] = None
+    told = {name: said for name, said in OBSERVED.items() if said is not None}
+    failed = sorted(set(OBSERVED) - set(told))
+    distinct = set(told.values())
+    assert len(distinct) >= 15, f"{len(distinct)} distinct diagnoses from {len(told)} cases (failed: {failed})"
