@@ -14,6 +14,7 @@ from lola_data.cli_args import (DefaultsHelpFormatter, OneLineParser, check_name
                                 output_dir, output_file, positive_float, positive_int, required_options,
                                 store_datasets)
 from lola_data.cli_convert import add_convert
+from lola_data.cli_doctor import add_doctor
 from lola_data.cli_edit import add_edit, add_export
 from lola_data.errors import LolaDataError
 
@@ -331,6 +332,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_mix(sub)
     add_export(sub)
     add_edit(sub)
+    add_doctor(sub)
     _add_cache(sub)
     _add_bench(sub)
 
