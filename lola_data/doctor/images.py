@@ -123,7 +123,10 @@ def camera_frozen(d: DatasetInputs, r: Rule, stats: dict[str, CameraStats]) -> l
     for cam in cams:
         others = [c for c in cams if c is not cam]
         moved = np.any([c.diff >= r["max_diff"] for c in others], axis=0) if others else state_moved
-        still = (cam.diff < r["max_diff"]) & moved & ~d.first
+        # a repeated frame re-encoded (keyframes every 2 frames) still differs by ~1-2/255, so
+        # "unchanged" is relative to how much this camera's frames change in general
+        typical = np.median(cam.diff[~d.first]) if (~d.first).any() else 0.0
+        still = (cam.diff < max(r["max_diff"], r["relative"] * typical)) & moved & ~d.first
         starts, lengths = runs(still, d.first)
         mask = np.zeros(d.frames, bool)
         least = max(r["min_frames"], r["min_seconds"] * d.rate)

@@ -135,11 +135,11 @@ RULES: tuple[Rule, ...] = (
       "{horizon}-step action chunk past the episode end", {"horizon": 16, "past_fraction": 0.5,
                                                             "episode_fraction": 0.5}),
     # --- cameras (the sampling cache's small renditions, no video decode) -------------------
-    R("camera_black", "camera_dark_or_bright", "error",
+    R("camera_black", "camera_black", "error",
       "a camera frame's mean brightness is below {max_mean} of full scale (a warning unless >= {error_share} of the "
       "episode's frames are)", {"max_mean": 10 / 255, "error_share": 0.5},
       ("lerobot-lint:DEGENERATE_IMAGE",)),
-    R("camera_overexposed", "camera_dark_or_bright", "error",
+    R("camera_overexposed", "camera_overexposed", "error",
       "a camera frame's mean brightness is above {min_mean} of full scale (a warning unless >= {error_share} of the "
       "episode's frames are)", {"min_mean": 245 / 255, "error_share": 0.5},
       ("lerobot-lint:DEGENERATE_IMAGE",)),
@@ -147,9 +147,10 @@ RULES: tuple[Rule, ...] = (
       "a camera frame's pixel standard deviation is below {max_std} of full scale (a blank feed)",
       {"max_std": 2 / 255}, ("lerobot-lint:DEGENERATE_IMAGE",)),
     R("camera_frozen", "camera_frozen", "warning",
-      "a camera's consecutive frames differ by less than {max_diff} of full scale (mean absolute) for >= "
-      "{min_frames} frames and {min_seconds} s while another camera's change (one camera: while the state moves)",
-      {"max_diff": 0.5 / 255, "min_frames": 5, "min_seconds": 1.0},
+      "a camera's consecutive frames differ (mean absolute) by less than {max_diff} of full scale or {relative} x "
+      "the camera's median change, for >= {min_frames} frames and {min_seconds} s, while another camera's frames "
+      "change (one camera: while the state moves)", {"max_diff": 0.5 / 255, "relative": 0.3, "min_frames": 5,
+                                                      "min_seconds": 1.0},
       ("lerobot-lint:FROZEN_CAMERA",)),
 )
 BY_ID = {r.id: r for r in RULES}
