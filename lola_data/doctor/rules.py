@@ -175,25 +175,25 @@ class RuleBook:
                                  for i, r in rs.items()} for n, rs in self.per_dataset.items()}}
 
 
-def _override(rule: Rule, raw, where: str) -> Rule:
+def _override(rule: Rule, raw, where: str, at: str) -> Rule:
     if not isinstance(raw, dict):
-        raise SpecError(where, None, rule.id, f"expected a mapping of thresholds, got {raw!r}")
+        raise SpecError(where, None, at, f"expected a mapping of thresholds, got {raw!r}")
     params = dict(rule.params)
     severity, enabled = rule.severity, rule.enabled
     for key, value in raw.items():
         if key == "severity":
             if value not in SEVERITIES:
-                raise SpecError(where, None, f"{rule.id}.severity", f"{value!r} is not one of {', '.join(SEVERITIES)}")
+                raise SpecError(where, None, f"{at}.severity", f"{value!r} is not one of {', '.join(SEVERITIES)}")
             severity = value
         elif key == "enabled":
             if not isinstance(value, bool):
-                raise SpecError(where, None, f"{rule.id}.enabled", f"expected true or false, got {value!r}")
+                raise SpecError(where, None, f"{at}.enabled", f"expected true or false, got {value!r}")
             enabled = value
         elif key not in params:
             known = ", ".join(["severity", "enabled", *params])
-            raise SpecError(where, None, f"{rule.id}.{key}", f"no such threshold (this check has: {known})")
+            raise SpecError(where, None, f"{at}.{key}", f"no such threshold (this check has: {known})")
         elif not _same_kind(params[key], value, key):
-            raise SpecError(where, None, f"{rule.id}.{key}", f"expected {_kind(params[key], key)}, got {value!r}")
+            raise SpecError(where, None, f"{at}.{key}", f"expected {_kind(params[key], key)}, got {value!r}")
         else:
             params[key] = value
     return replace(rule, params=params, severity=severity, enabled=enabled)
@@ -223,7 +223,7 @@ def _overrides(base: dict[str, Rule], raw, where: str, field_name: str) -> dict[
             close = difflib.get_close_matches(str(cid), list(base), n=1)
             hint = f" (did you mean {close[0]!r}?)" if close else ""
             raise SpecError(where, None, f"{field_name}.{cid}", f"no such check{hint}")
-        out[cid] = _override(base[cid], body, where)
+        out[cid] = _override(base[cid], body, where, f"{field_name}.{cid}")
     return out
 
 
