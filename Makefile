@@ -9,8 +9,11 @@ STAMP := $(VENV)/.installed
 LEROBOT_VENV := .venv-lerobot
 LEROBOT_STAMP := $(LEROBOT_VENV)/.installed
 PYTHON312 ?= $(shell pyenv root 2>/dev/null)/versions/3.12.1/bin/python
+# `lola-data doctor`'s peers, as their users install them (bench_doctor.py runs their CLIs)
+DOCTOR_PEERS_VENV := .venv-doctor-peers
+DOCTOR_PEERS_STAMP := $(DOCTOR_PEERS_VENV)/.installed
 
-.PHONY: demo test compat bench clean
+.PHONY: demo test compat bench bench-doctor doctor-peers clean
 
 # Stale when pyproject.toml changes: the venv is rebuilt from scratch.
 $(STAMP): pyproject.toml
@@ -28,6 +31,15 @@ $(LEROBOT_STAMP):
 	$(LEROBOT_VENV)/bin/python -m pip install -q "lerobot[dataset]==0.6.1"
 	touch $(LEROBOT_STAMP)
 
+$(DOCTOR_PEERS_STAMP):
+	@test -x "$(PYTHON312)" || { echo "the doctor's peers need Python 3.12 (pyenv 3.12.1); set PYTHON312=/path/to/python3.12" >&2; exit 1; }
+	rm -rf $(DOCTOR_PEERS_VENV)
+	$(PYTHON312) -m venv $(DOCTOR_PEERS_VENV)
+	$(DOCTOR_PEERS_VENV)/bin/python -m pip install -q "lerobot[dataset]==0.6.1" lerobot-lint==0.1.1 lerobot-doctor==0.2.0 robovet==0.2.2
+	touch $(DOCTOR_PEERS_STAMP)
+
+doctor-peers: $(DOCTOR_PEERS_STAMP)
+
 demo: $(STAMP)
 	$(VENV)/bin/lola-data demo --out build/demo
 
@@ -41,5 +53,8 @@ bench: $(STAMP) $(LEROBOT_STAMP)
 	LEROBOT_PYTHON=$(abspath $(LEROBOT_VENV))/bin/python $(PY) benchmarks/bench_writer.py
 	LEROBOT_PYTHON=$(abspath $(LEROBOT_VENV))/bin/python $(PY) benchmarks/bench_stream.py
 
+bench-doctor: $(STAMP) $(DOCTOR_PEERS_STAMP)
+	$(PY) benchmarks/bench_doctor.py
+
 clean:
-	rm -rf $(VENV) $(LEROBOT_VENV) build
+	rm -rf $(VENV) $(LEROBOT_VENV) $(DOCTOR_PEERS_VENV) build

@@ -10,7 +10,8 @@ and mix everything with `mixtures/demo.yaml` exactly as training would (report, 
 preview); train the tiny LoLA on that stream and draw its loss curve; fine-tune that run on the
 Franka data alone (`--init-from`, `mixtures/franka_finetune.yaml`); convert a generated LIBERO
 release, mix it with `mixtures/libero.yaml` and its no-op filter (demo_libero.py), and fine-tune
-the pretrained run on it too.
+the pretrained run on it too; run `doctor` on the store and mix again with its frame-filter files
+(demo_doctor.py).
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ from converters.oxe.convert import OxeOptions, run_oxe
 from converters.oxe.demo_sources import write_demo_sources
 from lola_data import synthetic
 from lola_data.cache import build_store_cache
+from lola_data.demo_doctor import run_doctor_demo
 from lola_data.demo_libero import LIBERO_SPEC, run_libero_demo
 from lola_data.errors import LolaDataError
 from lola_data.store.atomic import remove_tree
@@ -168,6 +170,8 @@ def run(out: Path, length: int = 40, seed: int = 0, samples: int = 2048, train_s
                      preview=reports / "mix-preview.png")
     mix = run_mix(DEMO_SPEC, store, opt)
     print(f"mix report: {opt.report}\nmix index: {opt.dump_index}\nmix preview: {opt.preview}")
+    print("[doctor] behavioural checks of every dataset, then the same mix with the doctor's frame-filter files")
+    doctor = run_doctor_demo(store, reports, DEMO_SPEC)
     print(f"[9/9] training the tiny LoLA (SALR + flow-matching expert) for {train_steps} steps on the same stream")
     cfg = replace(load_config("tiny"), steps=train_steps, log_every=10, ckpt_every=train_steps)
     run = train(cfg, store, DEMO_SPEC, out / "train")
@@ -191,7 +195,7 @@ def run(out: Path, length: int = 40, seed: int = 0, samples: int = 2048, train_s
                         "samples_per_second": run.samples_per_second},
               "finetune": {"steps": tuned.steps, "losses": tuned.losses},
               "mix": {"samples": mix["samples"], "samples_per_second": mix["samples_per_second"],
-                      "max_running_deviation": mix["max_running_deviation"]}, "libero": libero}
+                      "max_running_deviation": mix["max_running_deviation"]}, "libero": libero, "doctor": doctor}
     (reports / "demo.json").write_text(json.dumps(report, indent=2))
     print(f"report: {reports / 'demo.json'}")
     return report

@@ -66,7 +66,7 @@ RULES: tuple[Rule, ...] = (
       "frame (a recorder hiccup; settling at either end is normal)", {"min_frames": 15},
       ("lerobot-lint:FROZEN_STATE",)),
     R("action_jump", "jerky_action", "warning",
-      "a step whose |action change| averaged over dims exceeds {z} x the dataset's RMS action change "
+      "a step whose absolute action change, averaged over dims, exceeds {z} x the dataset's RMS action change "
       "(commanded steps only)", {"z": 8.0}, ("lerobot-doctor:actions.jumps", "lerobot-doctor:per_episode.jumps")),
     R("state_jump", "jerky_action", "warning",
       "a state dim (not a gripper) jumps in one frame by more than {range_fraction} of its range in the episode and "
