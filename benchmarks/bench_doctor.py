@@ -90,8 +90,10 @@ def ours(dataset: Path) -> dict:
     return {"seconds": seconds, "exit": p.returncode, "found": found, "severities": severities}
 
 
-def timing(store: Path, repeats: int = 3) -> dict:
-    """In-process check time on the 20,000-frame dataset, best of `repeats`, one core."""
+def timing(store: Path, repeats: int = 5) -> dict:
+    """In-process check time on the 20,000-frame dataset, one process on one core: CPU time (the
+    machine is shared, so wall time measures the neighbours too; it is recorded beside), best of
+    `repeats`."""
     root = store / "timing"
     if not (root / "meta").exists():
         plant(store, "timing", None, episodes=250, length=80, seed=7)
@@ -100,12 +102,17 @@ def timing(store: Path, repeats: int = 3) -> dict:
     best = None
     for _ in range(repeats):
         rep = doctor_dataset(root, book)
-        t = {"load": rep.load_seconds, "numeric": rep.numeric_seconds, "images": rep.image_seconds}
-        best = t if best is None or sum(t.values()) < sum(best.values()) else best
-    per10k = {k: round(v * 1e3 * 10_000 / rep.frames, 2) for k, v in best.items()}
+        wall = {"load": rep.load_seconds, "numeric": rep.numeric_seconds, "images": rep.image_seconds}
+        if best is None or sum(rep.cpu_seconds.values()) < sum(best[0].values()):
+            best = (dict(rep.cpu_seconds), wall)
+    cpu, wall = best
+    per10k = {k: round(v * 1e3 * 10_000 / rep.frames, 2) for k, v in cpu.items()}
     return {"dataset": "timing", "frames": rep.frames, "episodes": rep.episodes, "cameras": 2,
-            "ms_per_10k_frames": per10k, "ms_per_10k_frames_without_images": round(per10k["load"] + per10k["numeric"], 2),
-            "findings": len(rep.findings), "repeats": repeats}
+            "cpu_ms_per_10k_frames": per10k,
+            "cpu_ms_per_10k_frames_without_cameras": round(per10k["load"] + per10k["numeric"], 2),
+            "cpu_ms_per_10k_frames_per_camera": round(per10k["images"] / 2, 2),
+            "wall_ms_per_10k_frames": {k: round(v * 1e3 * 10_000 / rep.frames, 2) for k, v in wall.items()},
+            "findings": len(rep.findings), "repeats": repeats, "load_average": list(os.getloadavg())}
 
 
 def score(planted: list[dict], runs: dict[str, dict[str, dict]]) -> dict:
@@ -189,7 +196,9 @@ def render(result: dict) -> str:
         for t, per in result["clean_conversions"].items()))
     lines.append("CLI wall time, ms per 10k frames (planted corpus): " + ", ".join(
         f"{t}: {v['ms_per_10k_frames']}" for t, v in result["seconds_per_dataset"].items()))
-    lines.append(f"doctor in-process, ms per 10k frames: {result['timing']['ms_per_10k_frames']}")
+    t = result["timing"]
+    lines.append(f"doctor in-process CPU ms per 10k frames: {t['cpu_ms_per_10k_frames']} (without cameras "
+                 f"{t['cpu_ms_per_10k_frames_without_cameras']}, cameras {t['cpu_ms_per_10k_frames_per_camera']} each)")
     return "\n".join(lines)
 
 

@@ -2,8 +2,10 @@
 
 Every frame of every camera is already in the cache, resized (112 px raw by default, 224 px
 JPEG). The doctor reads the smallest raw rendition through its memory map on a 1-in-`stride`
-pixel grid (about 28 x 28 per frame), or, for a camera with only JPEG renditions, decodes each
-JPEG at 1/8 scale (libjpeg's DCT scaling, no full decode). Per frame it keeps three numbers:
+pixel grid (about 28 x 28 per frame) of the green plane only, or, for a camera with only JPEG
+renditions, decodes each JPEG at 1/8 scale (libjpeg's DCT scaling, no full decode). Reading is
+the cost (a 112 px frame is 37 KB, its green plane 12.5 KB), so one plane is read, not three: a
+black, blown-out, flat or repeated frame is that in green too. Per frame it keeps three numbers:
 mean brightness, pixel standard deviation, and the mean absolute difference from the frame
 before; every camera check is a rule on those. A full-resolution decode of the mp4 files, as
 the peers do on sampled windows, was rejected: it costs more than every other check together
@@ -23,6 +25,7 @@ from lola_data.doctor.inputs import DatasetInputs
 from lola_data.doctor.rules import Rule
 
 GRID = 28  # pixels per side that the statistics are taken on
+GREEN = 1  # the one channel read: the plane nearest luminance (0.59 of Rec. 601 luma), a third of the bytes
 CHUNK = 4096  # frames per read
 
 
@@ -54,15 +57,15 @@ def camera_stats(d: DatasetInputs, camera: str) -> CameraStats:
         for start in range(0, d.frames, CHUNK):
             # the previous frame rides along so each chunk's first difference is real
             lo = max(0, start - 1)
-            parts.append((start - lo, _grid_stats(np.ascontiguousarray(arr[lo:start + CHUNK, :, ::step, ::step]))))
+            parts.append((start - lo, _grid_stats(np.ascontiguousarray(arr[lo:start + CHUNK, GREEN, ::step, ::step]))))
         source = f"{size} raw"
     else:
         size = min(renditions)
         blob, idx = layout.jpeg_paths(cache.dir, camera, size)
         offsets = np.load(idx)
         data = np.fromfile(blob, np.uint8)
-        small = np.stack([cv2.imdecode(data[offsets[i]:offsets[i + 1]], cv2.IMREAD_REDUCED_COLOR_8)
-                          for i in range(d.frames)]) if d.frames else np.zeros((0, 1, 1, 3), np.uint8)
+        small = np.stack([cv2.imdecode(data[offsets[i]:offsets[i + 1]], cv2.IMREAD_REDUCED_COLOR_8)[..., GREEN]
+                          for i in range(d.frames)]) if d.frames else np.zeros((0, 1, 1), np.uint8)
         parts.append((0, _grid_stats(small)))
         source = f"{size} jpeg at 1/8"
     mean = np.concatenate([p[1][0][p[0]:] for p in parts])

@@ -2,7 +2,8 @@
 
 - the sampling cache's numeric arrays (state, action, task_index, the commanded mask) and its
   episode table; a stale cache is refused as everywhere (its message names the rebuild command);
-- the data files' `timestamp`, `frame_index` and `index` columns (three columns of the parquet);
+- the data files' `timestamp`, `frame_index` and `index` columns (three columns of the parquet,
+  read with `ParquetFile.read`: `read_table`'s dataset discovery costs 10x more on these sizes);
 - the feature names, fps and tasks from `meta/`, and what the converter kept per episode in
   `lola/` (the source key, and from `lola/*_episodes.jsonl` the source task id and the
   episode-level instruction where the source has sub-task segments).
@@ -89,7 +90,7 @@ def _timestamps(root: Path, frames: int) -> tuple[np.ndarray, np.ndarray]:
         raise StoreError(f"{root / 'data'}: no data files")
     seen = 0
     for path in files:
-        t = pq.read_table(path, columns=["index", "timestamp", "frame_index"])
+        t = pq.ParquetFile(path).read(columns=["index", "timestamp", "frame_index"], use_threads=False)
         index = t.column("index").to_numpy()
         if len(index) and (index.min() < 0 or index.max() >= frames):
             raise StoreError(f"{path}: global index outside 0..{frames - 1} (the sampling cache has {frames} frames)")
@@ -106,7 +107,7 @@ def _episode_meta(root: Path, count: int, tasks: list[str], task_index: np.ndarr
     """Per episode: the source task id and the episode-level instruction, from lola/ where kept."""
     keys: list[str | None] = [None] * count
     for path in sorted((root / "lola" / "episodes").glob("*/*.parquet")):
-        t = pq.read_table(path, columns=["episode_index", "key"])
+        t = pq.ParquetFile(path).read(columns=["episode_index", "key"], use_threads=False)
         for e, k in zip(t.column("episode_index").to_pylist(), t.column("key").to_pylist()):
             if 0 <= e < count:
                 keys[e] = k

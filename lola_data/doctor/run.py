@@ -35,11 +35,13 @@ class DatasetReport:
     numeric_seconds: float = 0.0
     image_seconds: float = 0.0
     load_seconds: float = 0.0
+    cpu_seconds: dict = field(default_factory=dict)  # the same three phases in this process's CPU time
 
     def to_json(self) -> dict:
         return {"name": self.name, "episodes": self.episodes, "frames": self.frames, "sample_window": self.window,
                 "seconds": {"load": round(self.load_seconds, 6), "numeric": round(self.numeric_seconds, 6),
                             "images": round(self.image_seconds, 6)},
+                "cpu_seconds": {k: round(v, 6) for k, v in self.cpu_seconds.items()},
                 "not_applicable": self.not_applicable, "findings": [f.to_json() for f in self.findings]}
 
 
@@ -56,11 +58,12 @@ def _spec_entries(spec, names: list[str]) -> dict[str, tuple]:
 
 
 def doctor_dataset(root: Path, book: RuleBook, *, spec_entry=None, with_images: bool = True) -> DatasetReport:
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     d = load(root)
     rules = book.for_dataset(root.name)
     rep = DatasetReport(root.name, len(d.episodes), d.frames, d.episodes[:, 1].tolist())
     rep.load_seconds = time.perf_counter() - t0
+    rep.cpu_seconds["load"] = time.process_time() - c0
 
     def run(rule_id: str, call) -> None:
         rule = rules[rule_id]
@@ -72,7 +75,7 @@ def doctor_dataset(root: Path, book: RuleBook, *, spec_entry=None, with_images: 
         except NotApplicable as e:
             rep.not_applicable[rule_id] = str(e)
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for rule_id, fn in NUMERIC.items():
         run(rule_id, lambda rule, fn=fn: fn(d, rule))
     window = episodes.SampleWindow.of(d, rules["history_clamped"], rules["horizon_past_end"], spec_entry)
@@ -80,7 +83,8 @@ def doctor_dataset(root: Path, book: RuleBook, *, spec_entry=None, with_images: 
     for rule_id, fn in episodes.WINDOW_CHECKS.items():
         run(rule_id, lambda rule, fn=fn: fn(d, rule, window))
     rep.numeric_seconds = time.perf_counter() - t0
-    t0 = time.perf_counter()
+    rep.cpu_seconds["numeric"] = time.process_time() - c0
+    t0, c0 = time.perf_counter(), time.process_time()
     if with_images:
         wanted = [i for i in images.CHECKS if rules[i].enabled]
         stats = {cam: images.camera_stats(d, cam) for cam in d.cache.cameras} if wanted else {}
@@ -89,6 +93,7 @@ def doctor_dataset(root: Path, book: RuleBook, *, spec_entry=None, with_images: 
     else:
         rep.not_applicable.update({i: "--no-images" for i in images.CHECKS})
     rep.image_seconds = time.perf_counter() - t0
+    rep.cpu_seconds["images"] = time.process_time() - c0
     d.cache.close()
     rep.findings.sort(key=lambda f: (f.episode, -f.rank, f.check))
     return rep
