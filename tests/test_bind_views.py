@@ -10,7 +10,7 @@ import pytest
 from lola_data.errors import SpecError
 from lola_data.mixture.bind import bind
 from lola_data.mixture.spec import load_spec
-from lola_data.stream.source import history_offsets
+from lola_data.mixture.history import history_offsets
 from stream_helpers import spec_text, write_indexed
 
 

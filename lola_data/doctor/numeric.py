@@ -56,7 +56,13 @@ def _runs_found(d: DatasetInputs, rule: Rule, same: np.ndarray, keep, what: str)
                     f"(frames {rs[0][0]}..{rs[-1][1] - 1})", rs) for e, rs in out.items()]
 
 
+def _need_action(d: DatasetInputs) -> None:
+    if d.action.shape[1] == 0:  # np.all over no dims is True: every frame would read as repeated
+        raise NotApplicable("the dataset has no action")
+
+
 def frozen_action(d: DatasetInputs, r: Rule) -> list:
+    _need_action(d)
     same = _step_same(d.action, d.first)
     if d.commanded is not None:  # a held (uncommanded) value repeats by design
         same &= d.commanded.any(axis=1)
@@ -74,6 +80,7 @@ def frozen_state(d: DatasetInputs, r: Rule) -> list:
 
 
 def action_jump(d: DatasetInputs, r: Rule) -> list:
+    _need_action(d)
     diff = np.zeros_like(d.action)
     diff[1:] = np.abs(np.diff(d.action, axis=0))
     counted = np.ones_like(diff, bool)

@@ -10,7 +10,7 @@ import numpy as np
 from lola_data.cache import SampleCache
 from lola_data.errors import StoreError
 from lola_data.mixture.bind import Member
-from lola_data.mixture.history import history_offsets, timebase_fps  # noqa: F401 (tests import them here)
+from lola_data.mixture.history import history_offsets, timebase_fps
 from lola_data.mixture.spec import SampleSpec
 from lola_data.store import metadata as md
 from lola_data.stream.normalize import Normalizer
