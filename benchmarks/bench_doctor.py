@@ -24,9 +24,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import subprocess
 import sys
-import time
 from pathlib import Path
 
 ROOT = Path(__file__).parents[1]
@@ -75,10 +73,8 @@ def build_clean(store: Path, sources: Path) -> list[str]:
 def ours(dataset: Path) -> dict:
     """The doctor's CLI on one dataset, in a fresh process (as the peers run), and its findings."""
     out = dataset.parent / ".doctor" / dataset.name
-    t0 = time.perf_counter()
-    p = subprocess.run([sys.executable, "-m", "lola_data.cli", "doctor", str(dataset.parent), "--datasets", dataset.name,
-                        "--out", str(out)], capture_output=True, text=True, env={**os.environ, "PYTHONPATH": str(ROOT)})
-    seconds = time.perf_counter() - t0
+    seconds, p = doctor_peers.timed([sys.executable, "-m", "lola_data.cli", "doctor", str(dataset.parent), "--datasets",
+                                     dataset.name, "--out", str(out)], 900, env={**os.environ, "PYTHONPATH": str(ROOT)})
     if p.returncode:
         raise SystemExit(f"doctor failed on {dataset}: {p.stderr.strip()[-400:]}")
     report = json.loads((out / "doctor.json").read_text())["datasets"][0]
@@ -136,8 +132,16 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=ROOT / "build" / "bench-doctor")
     ap.add_argument("--peers", default=",".join(doctor_peers.PEERS))
     ap.add_argument("--no-peers", action="store_true")
+    ap.add_argument("--timing-only", action="store_true", help="re-measure the in-process timing into the results")
     a = ap.parse_args()
     store = a.out / "store"
+    if a.timing_only:
+        result = json.loads(RESULTS.read_text())
+        result["timing"] = timing(store)
+        result["timing"]["command"] = "python benchmarks/bench_doctor.py " + " ".join(sys.argv[1:])
+        RESULTS.write_text(json.dumps(result, indent=1) + "\n")
+        print(render(result))
+        return
     if not (store / "planted" / "planted.json").exists():
         corpus(store / "planted")
         build_store_cache(store / "planted")
@@ -155,10 +159,12 @@ def main() -> None:
     for tool, fn in tools.items():
         for p in planted:
             runs[tool][p["name"]] = fn(store / "planted" / p["name"])
-            print(f"{tool:<18} {p['name']:<34} {runs[tool][p['name']]['seconds']:7.2f}s", flush=True)
+            s = runs[tool][p["name"]]["seconds"]
+            print(f"{tool:<18} {p['name']:<34} {s['wall']:7.2f}s wall {s['cpu']:7.2f}s cpu", flush=True)
         for name in clean:
             clean_runs[tool][name] = fn(store / "clean" / name)
-            print(f"{tool:<18} {name:<34} {clean_runs[tool][name]['seconds']:7.2f}s", flush=True)
+            s = clean_runs[tool][name]["seconds"]
+            print(f"{tool:<18} {name:<34} {s['wall']:7.2f}s wall {s['cpu']:7.2f}s cpu", flush=True)
     frames = {p["name"]: json.loads((store / "planted" / p["name"] / "meta" / "info.json").read_text())["total_frames"]
               for p in planted}
     result = {
@@ -168,9 +174,10 @@ def main() -> None:
                    "frames": sum(frames.values()), "classes": CLASSES, "lola_classes": list(LOLA_CLASSES)},
         "score": score(planted, runs),
         "clean_conversions": {t: {n: r["severities"] for n, r in per.items()} for t, per in clean_runs.items()},
-        "seconds_per_dataset": {t: {"planted_mean": round(sum(r["seconds"] for r in per.values()) / len(per), 3),
-                                    "ms_per_10k_frames": round(1e7 * sum(r["seconds"] for r in per.values())
-                                                               / sum(frames.values()), 1)}
+        "seconds_per_dataset": {t: {f"{k}_mean": round(sum(r["seconds"][k] for r in per.values()) / len(per), 3)
+                                    for k in ("wall", "cpu")} | {
+                                    f"{k}_ms_per_10k_frames": round(1e7 * sum(r["seconds"][k] for r in per.values())
+                                                                    / sum(frames.values()), 1) for k in ("wall", "cpu")}
                                 for t, per in runs.items()},
         "timing": timing(store),
         "load_average_end": list(os.getloadavg()),
@@ -194,8 +201,8 @@ def render(result: dict) -> str:
     lines.append("errors on clean conversions: " + ", ".join(
         f"{t}: {sum(s.get('error', 0) + s.get('FAIL', 0) for s in per.values())}"
         for t, per in result["clean_conversions"].items()))
-    lines.append("CLI wall time, ms per 10k frames (planted corpus): " + ", ".join(
-        f"{t}: {v['ms_per_10k_frames']}" for t, v in result["seconds_per_dataset"].items()))
+    lines.append("CLI per dataset (planted corpus), mean wall / CPU seconds: " + ", ".join(
+        f"{t}: {v['wall_mean']} / {v['cpu_mean']}" for t, v in result["seconds_per_dataset"].items()))
     t = result["timing"]
     lines.append(f"doctor in-process CPU ms per 10k frames: {t['cpu_ms_per_10k_frames']} (without cameras "
                  f"{t['cpu_ms_per_10k_frames_without_cameras']}, cameras {t['cpu_ms_per_10k_frames_per_camera']} each)")

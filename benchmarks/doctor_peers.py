@@ -15,6 +15,7 @@ from __future__ import annotations
 import csv
 import json
 import re
+import resource
 import subprocess
 import tempfile
 import time
@@ -54,10 +55,21 @@ def available() -> bool:
     return all(Path(_bin(n)).exists() for n in ("lelint", "lerobot-doctor", "robovet"))
 
 
-def _run(cmd: list[str], timeout: int) -> tuple[float, subprocess.CompletedProcess]:
-    t0 = time.perf_counter()
-    p = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
-    return time.perf_counter() - t0, p
+def cpu_of_children() -> float:
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
+def timed(cmd: list[str], timeout: int, **kw) -> tuple[dict, subprocess.CompletedProcess]:
+    """Wall seconds and CPU seconds (user + system, the process and what it waited for) of one
+    command: the machine is shared, so wall time also measures the neighbours."""
+    t0, c0 = time.perf_counter(), cpu_of_children()
+    p = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, **kw)
+    return {"wall": time.perf_counter() - t0, "cpu": cpu_of_children() - c0}, p
+
+
+def _run(cmd: list[str], timeout: int) -> tuple[dict, subprocess.CompletedProcess]:
+    return timed(cmd, timeout)
 
 
 def _add(found: dict[str, set], klass: str, episode) -> None:
@@ -89,6 +101,7 @@ def run_robovet(dataset: Path, timeout: int = 900) -> dict:
         out, scores = Path(tmp) / "rv.json", Path(tmp) / "scores.csv"
         s1, p = _run([_bin("robovet"), "doctor", str(dataset), "--json", str(out)], timeout)
         s2, _ = _run([_bin("robovet"), "score", str(dataset), "--csv", str(scores)], timeout)
+        seconds = {k: s1[k] + s2[k] for k in s1}
         data = json.loads(out.read_text()) if out.exists() else {"results": []}
         rows = list(csv.DictReader(scores.open())) if scores.exists() else []
     found: dict[str, set] = {}
@@ -105,7 +118,7 @@ def run_robovet(dataset: Path, timeout: int = 900) -> dict:
             klass = next((c for key, c in ROBOVET_SCORE.items() if flag.startswith(key)), None)
             if klass:
                 _add(found, klass, row["episode_index"])
-    return {"seconds": s1 + s2, "exit": p.returncode, "found": found, "severities": severities}
+    return {"seconds": seconds, "exit": p.returncode, "found": found, "severities": severities}
 
 
 def run_doctor_peer(dataset: Path, timeout: int = 900) -> dict:

@@ -39,10 +39,17 @@ class CameraStats:
 
 
 def _grid_stats(frames: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    x = frames.reshape(len(frames), -1).astype(np.float32) / 255.0
-    diff = np.zeros(len(frames), np.float32)
-    diff[1:] = np.abs(x[1:] - x[:-1]).mean(axis=1)
-    return x.mean(axis=1), x.std(axis=1), diff
+    """Exact integer sums on the pixels as they are (cheaper than converting them to floats)."""
+    x = frames.reshape(len(frames), -1)
+    n = x.shape[1]
+    total = x.sum(axis=1, dtype=np.int64)
+    small = x.astype(np.int16)
+    squares = np.square(small, dtype=np.int32).sum(axis=1, dtype=np.int64)
+    mean = total / (255.0 * n)
+    std = np.sqrt(np.maximum(squares / n - (total / n) ** 2, 0)) / 255.0
+    diff = np.zeros(len(frames))
+    diff[1:] = np.abs(small[1:] - small[:-1]).sum(axis=1, dtype=np.int64) / (255.0 * n)
+    return mean, std, diff
 
 
 def camera_stats(d: DatasetInputs, camera: str) -> CameraStats:
