@@ -157,3 +157,11 @@ def test_cli_fail_on_is_one_line_and_exit_1(store, tmp_path, capsys):
     assert len(err) == 1 and "finding(s) at error or worse" in err[0]
     assert main(["doctor", str(root), "--datasets", "nope", "--out", str(tmp_path / "d")]) != 0
     assert "no dataset 'nope'" in capsys.readouterr().err
+
+
+def test_docs_list_every_check_with_its_severity():
+    from pathlib import Path
+
+    text = (Path(__file__).parents[1] / "docs" / "doctor.md").read_text()
+    for r in RULES:
+        assert f"| `{r.id}` | {r.klass} | {r.severity} |" in text, r.id
