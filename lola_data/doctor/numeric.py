@@ -195,13 +195,22 @@ def gripper_inert(d: DatasetInputs, r: Rule) -> list:
         raise NotApplicable("no gripper dim (none named *gripper*)")
     g = values[:, dims[0]:dims[0] + 1]
     span = (_per_episode(d, g, np.maximum) - _per_episode(d, g, np.minimum))[:, 0]
-    words = [w.lower() for w in r["words"]]
+    words = [re.compile(rf"\b{re.escape(w.lower())}") for w in r["words"]]
+
+    def said(text: str) -> str | None:
+        return next((w.pattern[2:] for w in words if w.search(text.lower())), None)
+    by_task = [said(t) for t in d.tasks]  # per task text once, not per frame
+    frame_says = np.array([w is not None for w in by_task], bool)[d.task_index] if d.tasks else np.zeros(d.frames, bool)
+    episode_says = np.add.reduceat(frame_says.astype(np.int64), d.episodes[:, 0]) > 0
     out = []
-    for e, text in enumerate(d.episode_instruction):
-        texts = [text] if text else [d.tasks[t] for t in np.unique(d.task_index[d.episode_of == e])]
-        said = [w for w in words if any(re.search(rf"\b{re.escape(w)}", t.lower()) for t in texts)]
-        if said and span[e] < r["epsilon"]:
-            out.append(finding(r, e, f"{key} {names[dims[0]]} never moves, but the instruction says {said[0]!r}"))
+    for e in np.nonzero(span < r["epsilon"])[0]:
+        text = d.episode_instruction[e]
+        word = said(text) if text else None
+        if word is None and episode_says[e]:
+            word = next(by_task[t] for t in np.unique(d.task_index[d.episodes[e, 0]:d.episodes[e].sum()])
+                        if by_task[t] is not None)
+        if word is not None:
+            out.append(finding(r, e, f"{key} {names[dims[0]]} never moves, but the instruction says {word!r}"))
     return out
 
 
@@ -216,6 +225,12 @@ def stuck_dim(d: DatasetInputs, r: Rule) -> list:
     return [finding(r, e, f"state {', '.join(d.state_names[i] for i in np.nonzero(stuck[e])[0])} never moves (it "
                           f"moves in {share[np.nonzero(stuck[e])[0][0]]:.0%} of episodes)")
             for e in np.nonzero(stuck.any(axis=1))[0]]
+
+
+def _more_than_two_values(x: np.ndarray) -> bool:
+    """Some value lies strictly between the min and the max: O(F), where np.unique sorts."""
+    lo, hi = x.min(initial=np.inf), x.max(initial=-np.inf)
+    return bool(((x > lo) & (x < hi)).any())
 
 
 def _pinned(d: DatasetInputs, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -243,7 +258,7 @@ def saturated(d: DatasetInputs, r: Rule) -> list:
     since holding a pose looks the same."""
     out, judged = [], False
     pairs = [(a, s, delta) for a, s, delta in _pairs(d) if "gripper" not in d.state_names[s].lower()]
-    paired = {s for _, s, _ in pairs}
+    paired, commands = {s for _, s, _ in pairs}, {a for a, _, _ in pairs}
     for a, s, delta in pairs:
         judged = True
         x, act = d.state[:, s:s + 1], d.action[:, a:a + 1]
@@ -257,9 +272,10 @@ def saturated(d: DatasetInputs, r: Rule) -> list:
         out += _share_findings(d, r, beyond, lambda j, share, a=a, s=s: (
             f"state {d.state_names[s]} sits at its episode min or max on {share:.0%} of the frames while "
             f"{d.action_names[a]} commands it further"), r.severity)
-    for key, values, names, skip in (("state", d.state, d.state_names, paired), ("action", d.action, d.action_names, ())):
+    for key, values, names, skip in (("state", d.state, d.state_names, paired),
+                                     ("action", d.action, d.action_names, commands)):
         dims = [i for i, n in enumerate(names) if i not in skip and "gripper" not in n.lower()
-                and len(np.unique(values[:, i])) > 2]
+                and _more_than_two_values(values[:, i])]
         if not dims:
             continue
         judged = True
