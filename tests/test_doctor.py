@@ -165,3 +165,14 @@ def test_docs_list_every_check_with_its_severity():
     text = (Path(__file__).parents[1] / "docs" / "doctor.md").read_text()
     for r in RULES:
         assert f"| `{r.id}` | {r.klass} | {r.severity} |" in text, r.id
+
+
+def test_a_camera_with_only_jpeg_renditions_is_checked_on_them(tmp_path):
+    from lola_data.cache import CacheOptions
+
+    p = plant(tmp_path, "frozen", "camera_frozen", episodes=4, length=LENGTH, fps=FPS, vcodec="libx264")
+    build_store_cache(tmp_path, options=CacheOptions(history_cameras=("primary",)), progress=False)
+    rep = run_doctor(tmp_path, load_rules(None))["datasets"][0]
+    found = [f for f in rep.findings if f.check == "camera_frozen"]
+    assert {f.episode for f in found} == set(p.planted)  # the wrist camera, read from its 224 JPEGs
+    assert all("wrist" in f.message and "jpeg at 1/8" in f.message for f in found)

@@ -33,9 +33,9 @@ CHUNK = 4096  # frames per read
 class CameraStats:
     camera: str
     source: str  # the rendition read: "112 raw" or "224 jpeg at 1/8"
-    mean: np.ndarray  # float32 [F], in [0, 1]
-    std: np.ndarray  # float32 [F]
-    diff: np.ndarray  # float32 [F]: mean |frame - previous frame|; 0 on each episode's first frame
+    mean: np.ndarray  # float64 [F], in [0, 1]
+    std: np.ndarray  # float64 [F]
+    diff: np.ndarray  # float64 [F]: mean |frame - previous frame|; 0 on each episode's first frame
 
 
 def _grid_stats(frames: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
