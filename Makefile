@@ -10,7 +10,10 @@ LEROBOT_VENV := .venv-lerobot
 LEROBOT_STAMP := $(LEROBOT_VENV)/.installed
 PYTHON312 ?= $(shell pyenv root 2>/dev/null)/versions/3.12.1/bin/python
 
-.PHONY: demo test compat bench clean
+# torchcodec, LeRobot's default video backend, loads the system FFmpeg 5 shared libraries (Debian 12).
+FFMPEG_LIBS := libavutil57 libavcodec59 libavformat59 libavdevice59 libavfilter8 libswscale6 libswresample4
+
+.PHONY: demo test compat bench clean torchcodec
 
 # Stale when pyproject.toml changes: the venv is rebuilt from scratch.
 $(STAMP): pyproject.toml
@@ -28,18 +31,28 @@ $(LEROBOT_STAMP):
 	$(LEROBOT_VENV)/bin/python -m pip install -q "lerobot[dataset]==0.6.1"
 	touch $(LEROBOT_STAMP)
 
+# Installs the FFmpeg libraries when missing (root, or sudo), then checks that torchcodec loads,
+# so that the LeRobot peer runs with LeRobot's own default decoder instead of falling back to PyAV.
+torchcodec: $(LEROBOT_STAMP)
+	@dpkg -s $(FFMPEG_LIBS) >/dev/null 2>&1 || { \
+	  if [ "$$(id -u)" = 0 ]; then SUDO=; else SUDO=sudo; fi; \
+	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -q --no-install-recommends $(FFMPEG_LIBS); }
+	@$(LEROBOT_VENV)/bin/python -c "import torchcodec; from torchcodec.decoders import VideoDecoder" \
+	  || { echo "torchcodec does not load in $(LEROBOT_VENV): LeRobot would fall back to PyAV" >&2; exit 1; }
+
 demo: $(STAMP)
 	$(VENV)/bin/lola-data demo --out build/demo
 
 test: $(STAMP)
 	$(PY) -m pytest -q
 
-compat: $(STAMP) $(LEROBOT_STAMP)
+compat: $(STAMP) $(LEROBOT_STAMP) torchcodec
 	LEROBOT_PYTHON=$(abspath $(LEROBOT_VENV))/bin/python $(PY) -m pytest -q tests/compat -o addopts=""
 
-bench: $(STAMP) $(LEROBOT_STAMP)
+bench: $(STAMP) $(LEROBOT_STAMP) torchcodec
 	LEROBOT_PYTHON=$(abspath $(LEROBOT_VENV))/bin/python $(PY) benchmarks/bench_writer.py
 	LEROBOT_PYTHON=$(abspath $(LEROBOT_VENV))/bin/python $(PY) benchmarks/bench_stream.py
+	$(PY) benchmarks/render_docs.py
 
 clean:
 	rm -rf $(VENV) $(LEROBOT_VENV) build

@@ -2,15 +2,20 @@
 
 Both sides build the paper's sample (mixtures/pretrain.yaml: 3 current views at 224, 25
 consecutive history frames of `primary` at 112, 16 actions, state, q01/q99-normalized and
-padded to 48) for the same anchors from the same store: `samples` timed after a 2-batch
-warm-up, `repeats` times, median reported, every run listed. Worker counts are compared in
-turn (`interleaved`), each run after its batch pools are filled. The decode-only floor is timed the
-same way. Every figure is taken warm (files in page cache), cold at the start (the files
-evicted before each run) and cold throughout (evicted before every batch, clock paused: a
-cache far larger than memory), on synthetic and on realistic frames (bench_stores.py), and on
-a converted Bridge sample when one is given. Also: the cache build's cost per camera size,
-time to the first batch, bytes read per sample, samples/s against the per-rank batch, and the
-end-to-end time from a converted store to N samples with the build included.
+padded to 48) for the same anchors from the same store. The comparisons with LeRobot
+(bench_compare.py) pair the same processes timed the same way: ours in-process against
+LeRobot's loop, ours with N workers against LeRobot's DataLoader with N workers, the loop
+after a warm-up on both sides and the whole process on both sides, and the end-to-end time
+with our cache build included, all run, none computed from a rate.
+
+Ours alone, here: `samples` timed after a 2-batch warm-up, `repeats` times, median reported,
+every run listed. Worker counts are compared in turn (`interleaved`), each run after its batch
+pools are filled. The decode-only floor is timed the same way. Every figure is taken warm
+(files in page cache), cold at the start (the files evicted before each run) and cold
+throughout (evicted before every batch, clock paused: a cache far larger than memory), on
+realistic frames (bench_stores.py; synthetic ones on request), and on a converted Bridge
+sample when one is given. Also: the cache build's cost per camera size, time to the first
+batch, bytes read per sample, samples/s against the per-rank batch, and RSS over a long run.
 """
 
 from __future__ import annotations
@@ -31,7 +36,7 @@ import numpy as np
 import yaml
 
 from lola_data.cache import build_store_cache, layout
-from lola_data.stream.bench_stores import DATASET, KINDS, BenchStore, write_store
+from lola_data.stream.bench_stores import DATASET, BenchStore, write_store
 from lola_data.stream.loader import LolaDataLoader, StreamPlan
 from lola_data.stream.pagecache import evict, files_under, read_bytes, resident_bytes
 from lola_data.stream.peer_config import anchor_rows, peer_config
@@ -53,17 +58,18 @@ class BenchOptions:
     batch: int = 64  # per-rank batch of the main figures
     batch_sizes: tuple[int, ...] = (16, 32, 64, 128, 256)
     rss_samples: int = 20_000
-    lerobot_python: str | None = None
-    peer_kinds: tuple[str, ...] = KINDS  # targets the LeRobot peer runs on ("bridge" too: its loop always runs)
-    peer_cold: tuple[str, ...] = COLD
+    lerobot_python: str | None = None  # runs the LeRobot comparisons (bench_compare.py) when set
+    peer_workers: tuple[int, ...] = (0, 2)  # worker counts compared with LeRobot, the same on both sides
+    # Timed samples per run of the LeRobot comparisons (whole batches, after the 2-batch warm-up),
+    # per target: LeRobot builds ~10-20 samples/s at 224 on one core, so its runs stay under a minute.
+    peer_samples: dict = field(default_factory=lambda: {"realistic": 192, "synthetic": 192, "bridge": 1920})
     episodes: int = 16
     length: int = 150
-    kinds: tuple[str, ...] = KINDS
+    kinds: tuple[str, ...] = ("realistic",)
     large_build: bool = True  # the cache build's cost at 480x640 too
     bridge: Path | None = None  # a store holding the converted Bridge sample
-    mix_samples: int = 2000
-    end_to_end_samples: int = 20_000
     report: Path | None = None
+    command: str | None = None  # the command line that made the report, recorded in it
     figures: dict = field(default_factory=dict)
 
 
@@ -72,7 +78,7 @@ def spec_text(dataset: str, batch: int, views: dict | None = None) -> str:
     return yaml.safe_dump({"name": "bench", "seed": 0, "batch_size": batch, "sample": SAMPLE, "datasets": [entry]})
 
 
-def _median(runs: list[float]) -> float:
+def median(runs: list[float]) -> float:
     return sorted(runs)[len(runs) // 2]
 
 
@@ -194,33 +200,12 @@ def interleaved(runs: dict, repeats: int) -> dict:
 
 def _summary(runs: list[dict]) -> dict:
     rates = [r["sps"] for r in runs]
-    out = {"sps": round(_median(rates), 1), "runs": [round(x, 1) for x in sorted(rates)]}
+    out = {"sps": round(median(rates), 1), "runs": [round(x, 1) for x in sorted(rates)]}
     for key in ("read_bytes_per_sample", "resident_after_evict", "cpu_ms_per_sample"):
         values = [r[key] for r in runs if r.get(key) is not None]
         if values:
-            out[key] = round(_median(values), 2)
+            out[key] = round(median(values), 2)
     return out
-
-
-def peer(opt: BenchOptions, target: Target, batch: int, samples: int, cold: str, warmup: bool = True) -> dict:
-    plan = target.plan(batch)
-    steps = max(1, samples // batch)
-    first = WARMUP_BATCHES if warmup else 0
-    cfg = peer_config(plan, anchor_rows(plan, 0, WARMUP_BATCHES), anchor_rows(plan, first, steps),
-                      repeats=opt.repeats, cold=cold, batch=batch)
-    with tempfile.TemporaryDirectory() as tmp:
-        config, out = Path(tmp) / "config.json", Path(tmp) / "peer.json"
-        config.write_text(json.dumps(cfg))
-        script = Path(__file__).with_name("lerobot_peer.py")
-        proc = subprocess.run([opt.lerobot_python, str(script), str(config), str(out)], capture_output=True,
-                              text=True, timeout=3600)
-        if proc.returncode:
-            raise RuntimeError(f"LeRobot peer failed:\n{proc.stderr[-3000:]}")
-        res = json.loads(out.read_text())
-    return {"sps": round(res["sps"], 2), "runs": res["runs"], "samples": res["samples"],
-            "cpu_ms_per_sample": round(res["cpu_ms_per_sample"], 2),
-            "import_seconds": round(res["import_seconds"], 2), "open_seconds": round(res["open_seconds"], 2),
-            "first_batch_seconds": round(res["first_batch_seconds"], 2)}
 
 
 _FIRST_BATCH = """
@@ -261,20 +246,7 @@ def build_cost(store: Path, frames: int, cameras: int, dataset: str = DATASET) -
             "cache_bytes": sum(p.stat().st_size for p in cache)}
 
 
-_MIX = "from lola_data.cli import entry\nentry()"  # the `lola-data` command itself
-
-
-def whole_mix(target: Target, samples: int, repeats: int) -> dict:
-    """`lola-data mix --samples N` as a user runs it: a fresh process each time, wall clock."""
-    spec = target.spec(64)
-    runs = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        subprocess.run([sys.executable, "-c", _MIX, "mix", "--spec", str(spec), "--store", str(target.store),
-                        "--samples", str(samples)], capture_output=True, text=True, check=True,
-                       env=os.environ | {"TQDM_DISABLE": "1"})
-        runs.append(time.perf_counter() - t)
-    return {"samples": samples, "seconds": round(_median(runs), 2), "runs": [round(x, 2) for x in sorted(runs)]}
+MIX_ENTRY = "from lola_data.cli import entry\nentry()"  # the `lola-data` command itself
 
 
 def rss_marks(store: Path, spec: Path, samples: int) -> list[dict]:
@@ -318,12 +290,15 @@ def rss_growth(target: Target, batch: int, samples: int) -> dict:
 def run_bench(opt: BenchOptions) -> dict:
     from lola_data.stream.bench_report import run_all
 
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    os.environ.setdefault("OMP_NUM_THREADS", "1")  # inherited by every process of both sides
+    opt.command = opt.command or " ".join(["lola-data", *sys.argv[1:]])
     opt.out.mkdir(parents=True, exist_ok=True)
     def save(fig: dict) -> None:  # after every target: a run cut short keeps what it measured
         if opt.report:
             opt.report.parent.mkdir(parents=True, exist_ok=True)
-            opt.report.write_text(json.dumps(fig, indent=2))
+            tmp = opt.report.with_name(opt.report.name + ".tmp")
+            tmp.write_text(json.dumps(fig, indent=2) + "\n")
+            tmp.replace(opt.report)
 
     fig = run_all(opt, save)
     save(fig)

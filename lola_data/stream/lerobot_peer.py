@@ -8,17 +8,29 @@ the seconds of its frames relative to t (the ones our stream uses), the action h
 widths, sizes and normalization. The peer builds that sample through
 `LeRobotDataset(..., delta_timestamps)` and torch, the way a LeRobot user would: history
 resized to the history size, views to the image size, state and actions normalized from
-meta/stats.json and padded. Timing mirrors ours: `warmup` anchors, then `anchors` timed,
-`repeats` times; with `cold` "start" the dataset's files are evicted from the page cache
-before each run, with "every_batch" before every `batch` samples too (clock paused).
-Only numpy, torch and lerobot are imported (this file runs outside our package). With
-SAMPLES.npz it also saves every sample, which the compatibility suite compares with ours.
+meta/stats.json and padded.
+
+It runs the way a LeRobot user runs it: with LeRobot's own default video backend unless
+CONFIG names one (`video_backend`), and reports the backend LeRobot resolved
+(`LeRobotDataset.video_backend`, what its `__getitem__` hands to the decoder). `workers` 0
+builds the samples in this process's loop; N > 0 through a `torch.utils.data.DataLoader`
+with N workers over the same anchors, each batch collated as `DataLoader` does.
+
+Timing mirrors ours: `warmup` anchors, then `anchors` timed, `repeats` times; with `cold`
+"start" the dataset's files are evicted from the page cache before each run, with
+"every_batch" before every `batch` samples too (clock paused, in-process only). With no
+warm-up and one repeat the process does nothing but import, open and build the anchors, so
+timing it from outside is LeRobot's whole process. Only numpy, torch and lerobot are
+imported (this file runs outside our package). With SAMPLES.npz it also saves every sample,
+which the compatibility suite compares with ours.
 """
 
 import json
 import os
+import resource
 import sys
 import time
+from importlib import metadata
 from pathlib import Path
 
 T_START = time.perf_counter()
@@ -31,11 +43,16 @@ from lerobot.datasets.lerobot_dataset import LeRobotDataset  # noqa: E402
 T_IMPORTED = time.perf_counter()
 cfg, out = json.loads(Path(sys.argv[1]).read_text()), sys.argv[2]
 dump = sys.argv[3] if len(sys.argv) > 3 else None
-torch.set_num_threads(1)  # one core per loader process, as ours
+WORKERS, BATCH = cfg.get("workers", 0), cfg["batch"]
+if dump and WORKERS:
+    sys.exit("lerobot_peer: SAMPLES.npz is written by the in-process loop only (workers 0)")
+if cfg["cold"] == "every_batch" and WORKERS:
+    sys.exit("lerobot_peer: cold every_batch needs the in-process loop (workers read ahead)")
+torch.set_num_threads(1)  # one core per loader process, as ours (DataLoader workers get 1 anyway)
 root = cfg["root"]
 fps = json.loads((Path(root) / "meta" / "info.json").read_text())["fps"]
 delta = {cfg["history_key"]: cfg["history_dt"], "action": [k / fps for k in range(cfg["horizon"])]}
-ds = LeRobotDataset("local/bench", root=root, video_backend="pyav", delta_timestamps=delta)
+ds = LeRobotDataset("local/bench", root=root, video_backend=cfg.get("video_backend"), delta_timestamps=delta)
 T_OPEN = time.perf_counter()
 stats = ds.meta.stats
 
@@ -81,6 +98,16 @@ def sample(i):
             "instruction": item["task"]}
 
 
+class Samples(torch.utils.data.Dataset):
+    """The same samples for a DataLoader: built in its workers, as a LeRobot training script does."""
+
+    def __len__(self):
+        return len(ds)
+
+    def __getitem__(self, i):
+        return sample(i)
+
+
 def evict():
     for p in Path(root).rglob("*"):
         if p.is_file():
@@ -89,39 +116,73 @@ def evict():
             os.close(fd)
 
 
-T_FIRST = None  # when the first batch of the first warm-up was complete
+def cpu_seconds():
+    """This process and its children that have exited (DataLoader workers, once joined), as ours counts."""
+    me, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
 
 
-def run(anchors, kept=None):
-    """(wall, CPU) seconds to build every sample of `anchors` (eviction outside both clocks)."""
+def batches(anchors):
+    """Every batch of `anchors`: built in this loop, or delivered by a DataLoader's workers."""
+    if not WORKERS:
+        for start in range(0, len(anchors), BATCH):
+            yield [sample(i) for i in anchors[start:start + BATCH]]
+        return
+    yield from torch.utils.data.DataLoader(Samples(), batch_size=BATCH, sampler=anchors, num_workers=WORKERS)
+
+
+T_FIRST = None  # when the first batch of the first run was complete
+
+
+def run(kept=None):
+    """(wall seconds over the timed anchors, CPU seconds over the whole run); eviction outside both clocks."""
     global T_FIRST
-    seconds = cpu = 0.0
-    for start in range(0, len(anchors), cfg["batch"]):
+    warm, timed = cfg["warmup"], cfg["anchors"]
+    cpu = cpu_seconds()
+    it = batches(warm + timed)
+    for _ in range(-(-len(warm) // BATCH)):
+        next(it)
+        T_FIRST = T_FIRST or time.perf_counter()
+    seconds = 0.0
+    for _ in range(-(-len(timed) // BATCH)):
         if cfg["cold"] == "every_batch":
             evict()
-        t, c = time.perf_counter(), time.process_time()
-        for i in anchors[start:start + cfg["batch"]]:
-            s = sample(i)
-            if kept is not None:
-                kept.append(s)
-        seconds, cpu = seconds + time.perf_counter() - t, cpu + time.process_time() - c
+        t = time.perf_counter()
+        batch = next(it)
+        seconds += time.perf_counter() - t
         T_FIRST = T_FIRST or time.perf_counter()
-    return seconds, cpu
+        if kept is not None:
+            kept += batch
+    assert next(it, None) is None  # the loader ends, so its workers are joined and their CPU time counted
+    return seconds, cpu_seconds() - cpu
+
+
+def resolved_backend():
+    """The backend LeRobot's reader hands to `decode_video_frames` (0.6.1 keeps it private)."""
+    return getattr(ds.reader, "_video_backend", None) or ds._video_backend
+
+
+def version(name):
+    try:
+        return metadata.version(name)
+    except metadata.PackageNotFoundError:
+        return None
 
 
 runs, kept = [], [] if dump else None
 for r in range(cfg["repeats"]):
     if cfg["cold"] != "none":
         evict()
-    run(cfg["warmup"])
-    runs.append(run(cfg["anchors"], kept if r == 0 else None))
+    runs.append(run(kept if r == 0 else None))
 if dump:
     np.savez(dump, **{k: np.stack([np.asarray(x[k]) for x in kept]) for k in kept[0] if k != "instruction"},
              instruction=np.array([x["instruction"] for x in kept]))
-n = len(cfg["anchors"])
+n, total = len(cfg["anchors"]), len(cfg["warmup"]) + len(cfg["anchors"])
 rates = sorted(n / wall for wall, _ in runs)
-cpu_ms = sorted(1000 * cpu / n for _, cpu in runs)
+cpu_ms = sorted(1000 * cpu / total for _, cpu in runs)
 json.dump({"samples": n, "runs": [round(x, 2) for x in rates], "sps": rates[len(rates) // 2],
-           "cpu_ms_per_sample": cpu_ms[len(cpu_ms) // 2],
+           "seconds": [round(wall, 3) for wall, _ in runs], "cpu_ms_per_sample": cpu_ms[len(cpu_ms) // 2],
            "import_seconds": T_IMPORTED - T_START, "open_seconds": T_OPEN - T_IMPORTED,
-           "first_batch_seconds": T_FIRST - T_OPEN, "lerobot": "0.6.1"}, open(out, "w"))
+           "first_batch_seconds": T_FIRST - T_OPEN, "workers": WORKERS,
+           "video_backend": resolved_backend(), "video_backend_asked": cfg.get("video_backend"),
+           "versions": {k: version(k) for k in ("lerobot", "torch", "torchcodec", "av")}}, open(out, "w"))

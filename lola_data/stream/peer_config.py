@@ -17,7 +17,8 @@ def anchor_rows(plan: StreamPlan, first_step: int, steps: int) -> list[int]:
 
 
 def peer_config(plan: StreamPlan, warmup: list[int], anchors: list[int], *, repeats: int = 1, cold: str = "none",
-                batch: int | None = None) -> dict:
+                batch: int | None = None, workers: int = 0, video_backend: str | None = None) -> dict:
+    """`video_backend` None leaves LeRobot on its own default (torchcodec where it loads), as its users run it."""
     if len(plan.assembler.sources) != 1:
         raise ValueError("the LeRobot peer reads one dataset")
     src, s = plan.assembler.sources[0], plan.spec.sample
@@ -34,4 +35,5 @@ def peer_config(plan: StreamPlan, warmup: list[int], anchors: list[int], *, repe
             "history_dt": [float(x) for x in src.history_dt], "horizon": src.horizon, "image_size": s.image_size,
             "history_size": s.history_size, "state_width": s.state_width, "action_width": s.action_width,
             "normalization": s.normalization, "warmup": warmup, "anchors": anchors, "repeats": repeats,
-            "cold": cold, "batch": batch or plan.global_batch}
+            "cold": cold, "batch": batch or plan.global_batch, "workers": workers,
+            "video_backend": video_backend}
