@@ -26,7 +26,6 @@ import os
 import resource
 import subprocess
 import sys
-import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -39,7 +38,6 @@ from lola_data.cache import build_store_cache, layout
 from lola_data.stream.bench_stores import DATASET, BenchStore, write_store
 from lola_data.stream.loader import LolaDataLoader, StreamPlan
 from lola_data.stream.pagecache import evict, files_under, read_bytes, resident_bytes
-from lola_data.stream.peer_config import anchor_rows, peer_config
 
 COLD = ("none", "start", "every_batch")
 SAMPLE = {"views": ["primary", "secondary", "wrist"], "image_size": 224,

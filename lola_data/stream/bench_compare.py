@@ -66,7 +66,7 @@ def peer_lerobot(opt: b.BenchOptions, target: b.Target, workers: int, timed: int
     cfg = peer_config(plan, anchor_rows(plan, 0, b.WARMUP_BATCHES), anchor_rows(plan, b.WARMUP_BATCHES, steps),
                       workers=workers, batch=opt.batch)
     res, seconds = run_peer(opt.lerobot_python, cfg)
-    keep = ("workers", "video_backend", "video_backend_asked", "versions")
+    keep = ("workers", "sample_processes", "video_backend", "video_backend_asked", "versions")
     return ({k: res[k] for k in keep} | {"samples": len(cfg["warmup"]) + res["samples"], "timed_samples": res["samples"]} |
             {k: round(res[k], 3) for k in ("sps", "cpu_ms_per_sample", "import_seconds", "open_seconds",
                                            "first_batch_seconds")} | {"process_seconds": round(seconds, 3)})

@@ -48,6 +48,8 @@ if dump and WORKERS:
     sys.exit("lerobot_peer: SAMPLES.npz is written by the in-process loop only (workers 0)")
 if cfg["cold"] == "every_batch" and WORKERS:
     sys.exit("lerobot_peer: cold every_batch needs the in-process loop (workers read ahead)")
+if WORKERS and len(cfg["warmup"]) % BATCH:
+    sys.exit("lerobot_peer: with workers the warm-up must be whole batches (one loader delivers both)")
 torch.set_num_threads(1)  # one core per loader process, as ours (DataLoader workers get 1 anyway)
 root = cfg["root"]
 fps = json.loads((Path(root) / "meta" / "info.json").read_text())["fps"]
@@ -95,7 +97,7 @@ def sample(i):
     return {"history": hist, "history_mask": ~item[f"{cfg['history_key']}_is_pad"], "images": torch.stack(views),
             "state": norm(item["observation.state"], "observation.state", cfg["state_width"]),
             "actions": norm(item["action"], "action", cfg["action_width"]), "action_mask": ~item["action_is_pad"],
-            "instruction": item["task"]}
+            "instruction": item["task"], "process": os.getpid()}
 
 
 class Samples(torch.utils.data.Dataset):
@@ -122,16 +124,23 @@ def cpu_seconds():
     return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
 
 
-def batches(anchors):
-    """Every batch of `anchors`: built in this loop, or delivered by a DataLoader's workers."""
+def batches(warm, timed):
+    """The warm-up's batches and then the timed ones: built in this loop, or delivered by one
+    DataLoader's workers (one loader for both, so that its workers are warm when the clock starts)."""
     if not WORKERS:
-        for start in range(0, len(anchors), BATCH):
-            yield [sample(i) for i in anchors[start:start + BATCH]]
+        for part in (warm, timed):
+            for start in range(0, len(part), BATCH):
+                yield [sample(i) for i in part[start:start + BATCH]]
         return
-    yield from torch.utils.data.DataLoader(Samples(), batch_size=BATCH, sampler=anchors, num_workers=WORKERS)
+    yield from torch.utils.data.DataLoader(Samples(), batch_size=BATCH, sampler=warm + timed, num_workers=WORKERS)
 
 
 T_FIRST = None  # when the first batch of the first run was complete
+PROCESSES = set()  # the processes that built samples: this one, or the DataLoader's workers
+
+
+def processes(batch):
+    return [x["process"] for x in batch] if isinstance(batch, list) else batch["process"].tolist()
 
 
 def run(kept=None):
@@ -139,7 +148,7 @@ def run(kept=None):
     global T_FIRST
     warm, timed = cfg["warmup"], cfg["anchors"]
     cpu = cpu_seconds()
-    it = batches(warm + timed)
+    it = batches(warm, timed)
     for _ in range(-(-len(warm) // BATCH)):
         next(it)
         T_FIRST = T_FIRST or time.perf_counter()
@@ -150,6 +159,7 @@ def run(kept=None):
         t = time.perf_counter()
         batch = next(it)
         seconds += time.perf_counter() - t
+        PROCESSES.update(processes(batch))
         T_FIRST = T_FIRST or time.perf_counter()
         if kept is not None:
             kept += batch
@@ -175,7 +185,8 @@ for r in range(cfg["repeats"]):
         evict()
     runs.append(run(kept if r == 0 else None))
 if dump:
-    np.savez(dump, **{k: np.stack([np.asarray(x[k]) for x in kept]) for k in kept[0] if k != "instruction"},
+    np.savez(dump, **{k: np.stack([np.asarray(x[k]) for x in kept]) for k in kept[0]
+                   if k not in ("instruction", "process")},
              instruction=np.array([x["instruction"] for x in kept]))
 n, total = len(cfg["anchors"]), len(cfg["warmup"]) + len(cfg["anchors"])
 rates = sorted(n / wall for wall, _ in runs)
@@ -184,5 +195,6 @@ json.dump({"samples": n, "runs": [round(x, 2) for x in rates], "sps": rates[len(
            "seconds": [round(wall, 3) for wall, _ in runs], "cpu_ms_per_sample": cpu_ms[len(cpu_ms) // 2],
            "import_seconds": T_IMPORTED - T_START, "open_seconds": T_OPEN - T_IMPORTED,
            "first_batch_seconds": T_FIRST - T_OPEN, "workers": WORKERS,
+           "sample_processes": len(PROCESSES), "built_in_this_process": os.getpid() in PROCESSES,
            "video_backend": resolved_backend(), "video_backend_asked": cfg.get("video_backend"),
            "versions": {k: version(k) for k in ("lerobot", "torch", "torchcodec", "av")}}, open(out, "w"))
