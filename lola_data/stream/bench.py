@@ -300,6 +300,9 @@ def run_bench(opt: BenchOptions) -> dict:
 
     fig = run_all(opt, save)
     save(fig)
+    from lola_data.stream.bench_render import render
+
+    print(render(fig))
     return fig
 
 

@@ -26,6 +26,32 @@ def _cell(m: dict | None, cpu: bool = True) -> str:
     return f"**{m['sps']:g}** ({_runs(m['runs'])}){extra}"
 
 
+# (what, threshold, where in the report): the project's performance targets, checked on each run.
+GOALS = [
+    ("realistic 224: in-process loop vs LeRobot's loop, one process each, warm", 20.0,
+     ("realistic", "lerobot", "workers_0", "loop_ours_over_lerobot")),
+    ("real Bridge sample: whole `mix --workers 0` process vs LeRobot's whole process", 10.0,
+     ("bridge", "lerobot", "workers_0", "process_lerobot_over_ours")),
+    ("realistic 224: per-rank batch 128 vs 16", 0.9, ("realistic", "ratios", "batch_128_over_16")),
+    ("realistic 224: one worker vs in-process", 0.9, ("realistic", "ratios", "one_worker_over_in_process")),
+    ("realistic 224: two workers vs one", 1.8, ("realistic", "ratios", "two_workers_over_one")),
+    ("real Bridge sample: two workers vs one", 1.8, ("bridge", "ratios", "two_workers_over_one")),
+]
+
+
+def _goals(fig: dict) -> list[str]:
+    lines = ["| target | threshold | this run | |", "|---|---|---|---|"]
+    for what, floor, path in GOALS:
+        v: object = fig
+        for key in path:
+            v = v.get(key) if isinstance(v, dict) else None
+        if v is None:
+            lines.append(f"| {what} | >= {floor:g}x | not measured in this run | |")
+        else:
+            lines.append(f"| {what} | >= {floor:g}x | **{v:g}x** | {'met' if v >= floor else '**not met**'} |")
+    return lines + [""]
+
+
 def _comparisons(name: str, c: dict) -> list[str]:
     """Per worker count: the loop, the whole process and end to end, with each side's runs and the ratio."""
     lines = [f"#### {TARGETS.get(name, name)}: against LeRobot", "",
@@ -66,8 +92,10 @@ def _mid(pair: dict, key: str) -> float:
     return values[len(values) // 2]
 
 
-def _ours(name: str, f: dict) -> list[str]:
+def _ours(name: str, f: dict, fig: dict) -> list[str]:
     lines = [f"#### {TARGETS.get(name, name)}: our stream alone", "",
+             f"Samples/s, median (every run); {fig['samples_per_run']:,} samples timed per run, "
+             f"{fig['worker_samples_per_run']:,} in the runs in turn with workers; per-rank batch {fig['batch']}.", "",
              "| what | warm | cold at start | cold every batch |", "|---|---|---|---|"]
     rows = [("decode-only floor", f["floor"])] + [(f"our stream, {k.split('_')[1]} workers", v)
                                                     for k, v in f["stream"].items()]
@@ -105,17 +133,17 @@ def render(fig: dict) -> str:
     if peers:
         v = peers[0]["lerobot"]["runs"][0]["versions"]
         backends = sorted({p["lerobot"]["video_backend"] for p in peers})
-        asked = sorted({str(r["video_backend_asked"]) for p in peers for r in p["lerobot"]["runs"]})
+        asked = {r["video_backend_asked"] for p in peers for r in p["lerobot"]["runs"]}
+        how = "none: LeRobot's own default" if asked == {None} else f"asked for {', '.join(map(str, sorted(asked, key=str)))}"
         lines.append("LeRobot: " + ", ".join(f"{k} {x}" for k, x in v.items()) +
-                     f"; video backend resolved by LeRobot: **{', '.join(backends)}** (asked for: {', '.join(asked)}, "
-                     "i.e. LeRobot's own default).")
-    lines.append("")
+                     f"; video backend resolved by LeRobot in every run: **{', '.join(backends)}** ({how}).")
+    lines += [""] + _goals(fig)
     for name in TARGETS:
         if name in fig and "lerobot" in fig[name]:
             lines += _comparisons(name, fig[name]["lerobot"])
     for name in TARGETS:
         if name in fig and "ratios" in fig[name]:
-            lines += _ours(name, fig[name])
+            lines += _ours(name, fig[name], fig)
     if "build_480x640" in fig:
         b = fig["build_480x640"]
         lines.append(f"Cache build at 480x640 (realistic, {b['frames']} frames x 3 cameras): {b['seconds']:g} s wall, "

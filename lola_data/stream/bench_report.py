@@ -96,7 +96,7 @@ def run_all(opt: b.BenchOptions, save) -> dict:
                              "processor": platform.processor() or platform.machine(),
                              "load_average_at_start": [round(x, 2) for x in b.os.getloadavg()]},
                  "versions": _versions(), "sample": b.SAMPLE, "batch": opt.batch,
-                 "samples_per_run": opt.samples, "repeats": opt.repeats, "warmup_batches": b.WARMUP_BATCHES,
+                 "samples_per_run": opt.samples, "worker_samples_per_run": opt.worker_samples, "repeats": opt.repeats, "warmup_batches": b.WARMUP_BATCHES,
                  "peer_workers": list(opt.peer_workers)}
     for t in b.targets(opt):
         frames = opt.episodes * opt.length if t.name != "bridge" else None
@@ -121,7 +121,4 @@ def run_all(opt: b.BenchOptions, save) -> dict:
         _log("RSS", fig["rss"])
     fig["machine"]["load_average_at_end"] = [round(x, 2) for x in b.os.getloadavg()]
     fig["finished_utc"] = time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime())
-    from lola_data.stream.bench_render import render
-
-    print(render(fig))
     return fig
