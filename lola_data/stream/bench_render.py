@@ -127,7 +127,7 @@ def render(fig: dict) -> str:
     lines = [f"Command: `{fig['command']}`", "",
              f"Run {fig['started_utc']} to {fig.get('finished_utc', '(cut short)')} UTC; {m['cpus']} CPUs "
              f"({m['usable_cpus']} usable, {m['processor']}); one-minute load average {m['load_average_at_start'][0]:g} "
-             f"at the start, {m.get('load_average_at_end', ['-'])[0]:g} at the end (the machine is shared: "
+             f"at the start, {m['load_average_at_end'][0] if 'load_average_at_end' in m else '-'} at the end (the machine is shared: "
              "absolute rates are noisy, the paired ratios less so).",
              "Ours: " + ", ".join(f"{k} {v}" for k, v in fig["versions"].items()) + "."]
     if peers:

@@ -18,19 +18,18 @@ def _log(*parts: object) -> None:
     print(time.strftime("%H:%M:%S"), *parts, flush=True)
 
 
-def _target(opt: b.BenchOptions, t: b.Target, frames: int, cameras: int, fig: dict, save) -> dict:
-    f: dict = {"store": str(t.store)}
-    fig[t.name] = f
-
-    def _say(*parts: object) -> None:  # and keep what is measured so far
+def _sayer(fig: dict, save):
+    def say(*parts: object) -> None:  # and keep what is measured so far
         _log(*parts)
         save(fig)
 
-    f["build"] = b.build_cost(t.store, frames, cameras, t.dataset)
-    _say(t.name, "cache build", f["build"])
-    # Most wanted first, so that a run cut short still has the comparisons.
-    if opt.lerobot_python:
-        f["lerobot"] = bench_compare.compare(opt, t, _say)
+    return say
+
+
+def _target(opt: b.BenchOptions, t: b.Target, fig: dict, save) -> dict:
+    """Our stream alone on one target (the LeRobot comparisons ran before, on every target)."""
+    f = fig[t.name]
+    _say = _sayer(fig, save)
     f["floor"], f["stream"] = {}, {f"workers_{w}": {} for w in opt.workers}
 
     def stream(w: int, cold: str) -> None:
@@ -90,6 +89,19 @@ def _versions() -> dict:
     return out
 
 
+def _frames(opt: b.BenchOptions, t: b.Target) -> tuple[int, int]:
+    """(frames, cameras) of a target's dataset."""
+    if t.name != "bridge":
+        return opt.episodes * opt.length, 3
+    from lola_data.store import DatasetReader
+
+    r = DatasetReader(t.store / t.dataset)
+    try:
+        return r.num_frames, sum(1 for x in r.features.user if x.is_visual)
+    finally:
+        r.close()
+
+
 def run_all(opt: b.BenchOptions, save) -> dict:
     fig: dict = {"command": opt.command, "started_utc": time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime()),
                  "machine": {"cpus": b.os.cpu_count(), "usable_cpus": len(b.os.sched_getaffinity(0)),
@@ -98,17 +110,15 @@ def run_all(opt: b.BenchOptions, save) -> dict:
                  "versions": _versions(), "sample": b.SAMPLE, "batch": opt.batch,
                  "samples_per_run": opt.samples, "worker_samples_per_run": opt.worker_samples, "repeats": opt.repeats, "warmup_batches": b.WARMUP_BATCHES,
                  "peer_workers": list(opt.peer_workers)}
+    # Most wanted first, so that a run cut short still has the comparisons: every target's cache
+    # build and LeRobot pairs, then our stream alone on each.
     for t in b.targets(opt):
-        frames = opt.episodes * opt.length if t.name != "bridge" else None
-        if frames is None:
-            from lola_data.store import DatasetReader
-
-            r = DatasetReader(t.store / t.dataset)
-            frames, cameras = r.num_frames, sum(1 for x in r.features.user if x.is_visual)
-            r.close()
-        else:
-            cameras = 3
-        _target(opt, t, frames, cameras, fig, save)
+        fig[t.name] = {"store": str(t.store), "build": b.build_cost(t.store, *_frames(opt, t), t.dataset)}
+        _sayer(fig, save)(t.name, "cache build", fig[t.name]["build"])
+        if opt.lerobot_python:
+            fig[t.name]["lerobot"] = bench_compare.compare(opt, t, _sayer(fig, save))
+    for t in b.targets(opt):
+        _target(opt, t, fig, save)
         save(fig)
     if opt.large_build:
         large = BenchStore("realistic", 4, 50, 480, 640)
