@@ -92,12 +92,17 @@ def _mid(pair: dict, key: str) -> float:
     return values[len(values) // 2]
 
 
+def _workers(key: str) -> str:
+    n = int(key.split("_")[1])
+    return f"{n} worker" if n == 1 else f"{n} workers"
+
+
 def _ours(name: str, f: dict, fig: dict) -> list[str]:
     lines = [f"#### {TARGETS.get(name, name)}: our stream alone", "",
              f"Samples/s, median (every run); {fig['samples_per_run']:,} samples timed per run, "
              f"{fig['worker_samples_per_run']:,} in the runs in turn with workers; per-rank batch {fig['batch']}.", "",
              "| what | warm | cold at start | cold every batch |", "|---|---|---|---|"]
-    rows = [("decode-only floor", f["floor"])] + [(f"our stream, {k.split('_')[1]} workers", v)
+    rows = [("decode-only floor", f["floor"])] + [(f"our stream, {_workers(k)}", v)
                                                     for k, v in f["stream"].items()]
     if "workers" in f:
         rows.insert(2, ("our stream, 0 workers, in turn with the others", {c: f["workers"][c]["0"] for c in f["workers"]}))
