@@ -13,7 +13,10 @@ PYTHON312 ?= $(shell pyenv root 2>/dev/null)/versions/3.12.1/bin/python
 DOCTOR_PEERS_VENV := .venv-doctor-peers
 DOCTOR_PEERS_STAMP := $(DOCTOR_PEERS_VENV)/.installed
 
-.PHONY: demo test compat bench bench-doctor doctor-peers clean chromium
+# torchcodec, LeRobot's default video backend, loads the system FFmpeg 5 shared libraries (Debian 12).
+FFMPEG_LIBS := libavutil57 libavcodec59 libavformat59 libavdevice59 libavfilter8 libswscale6 libswresample4
+
+.PHONY: demo test compat bench bench-doctor doctor-peers clean chromium torchcodec
 
 # Stale when pyproject.toml changes: the venv is rebuilt from scratch.
 $(STAMP): pyproject.toml
@@ -31,14 +34,14 @@ $(LEROBOT_STAMP):
 	$(LEROBOT_VENV)/bin/python -m pip install -q "lerobot[dataset]==0.6.1"
 	touch $(LEROBOT_STAMP)
 
-$(DOCTOR_PEERS_STAMP):
-	@test -x "$(PYTHON312)" || { echo "the doctor's peers need Python 3.12 (pyenv 3.12.1); set PYTHON312=/path/to/python3.12" >&2; exit 1; }
-	rm -rf $(DOCTOR_PEERS_VENV)
-	$(PYTHON312) -m venv $(DOCTOR_PEERS_VENV)
-	$(DOCTOR_PEERS_VENV)/bin/python -m pip install -q "lerobot[dataset]==0.6.1" lerobot-lint==0.1.1 lerobot-doctor==0.2.0 robovet==0.2.2
-	touch $(DOCTOR_PEERS_STAMP)
-
-doctor-peers: $(DOCTOR_PEERS_STAMP)
+# Installs the FFmpeg libraries when missing (root, or sudo), then checks that torchcodec loads,
+# so that the LeRobot peer runs with LeRobot's own default decoder instead of falling back to PyAV.
+torchcodec: $(LEROBOT_STAMP)
+	@dpkg -s $(FFMPEG_LIBS) >/dev/null 2>&1 || { \
+	  if [ "$$(id -u)" = 0 ]; then SUDO=; else SUDO=sudo; fi; \
+	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -q --no-install-recommends $(FFMPEG_LIBS); }
+	@$(LEROBOT_VENV)/bin/python -c "import torchcodec; from torchcodec.decoders import VideoDecoder" \
+	  || { echo "torchcodec does not load in $(LEROBOT_VENV): LeRobot would fall back to PyAV" >&2; exit 1; }
 
 demo: $(STAMP)
 	$(VENV)/bin/lola-data demo --out build/demo
@@ -50,12 +53,13 @@ chromium:
 test: $(STAMP) chromium
 	$(PY) -m pytest -q
 
-compat: $(STAMP) $(LEROBOT_STAMP) chromium
+compat: $(STAMP) $(LEROBOT_STAMP) chromium torchcodec
 	LEROBOT_PYTHON=$(abspath $(LEROBOT_VENV))/bin/python $(PY) -m pytest -q tests/compat -o addopts=""
 
-bench: $(STAMP) $(LEROBOT_STAMP)
+bench: $(STAMP) $(LEROBOT_STAMP) torchcodec
 	LEROBOT_PYTHON=$(abspath $(LEROBOT_VENV))/bin/python $(PY) benchmarks/bench_writer.py
 	LEROBOT_PYTHON=$(abspath $(LEROBOT_VENV))/bin/python $(PY) benchmarks/bench_stream.py
+	$(PY) benchmarks/render_docs.py
 
 bench-doctor: $(STAMP) $(DOCTOR_PEERS_STAMP)
 	$(PY) benchmarks/bench_doctor.py
