@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import argparse
 import difflib
+import os
 import sys
+import tempfile
 from pathlib import Path
 from typing import Callable, Iterable, NoReturn
 
@@ -96,24 +98,39 @@ def existing_file(text: str) -> Path:
     return _existing(text, folder=False)
 
 
+def _writable(text: str, folder: Path) -> None:
+    """Files can be created in `folder`, tried by creating one: `os.access` answers yes for root on
+    a read-only or immutable folder, where the real write then fails after the work is done."""
+    try:
+        fd, probe = tempfile.mkstemp(dir=folder, prefix=".lola-write-probe-")
+    except OSError as exc:
+        raise argparse.ArgumentTypeError(f"{text}: cannot write into {folder} ({exc.strerror.lower()})") from None
+    os.close(fd)
+    os.unlink(probe)
+
+
 def output_dir(text: str) -> Path:
-    """A folder to create or add to: not a file, and under a folder that exists or can be made."""
+    """A folder to create or add to: not a file, under a folder that exists or can be made, and
+    writable (checked before any work, not found out when the first file is written)."""
     p = Path(text)
     if p.exists() and not p.is_dir():
         raise argparse.ArgumentTypeError(f"{text}: is a file, not a folder")
-    parent = next((a for a in p.absolute().parents if a.exists()), None)
+    parent = next((a for a in (p.absolute(), *p.absolute().parents) if a.exists()), None)
     if parent is not None and not parent.is_dir():
         raise argparse.ArgumentTypeError(f"{text}: {parent} is a file, not a folder")
+    if parent is not None:
+        _writable(text, parent)
     return p
 
 
 def output_file(text: str) -> Path:
-    """A file to write: its folder must exist, and it must not be a folder itself."""
+    """A file to write: its folder must exist and be writable, and it must not be a folder itself."""
     p = Path(text)
     if p.is_dir():
         raise argparse.ArgumentTypeError(f"{text}: is a folder, not a file")
     if not p.absolute().parent.is_dir():
         raise argparse.ArgumentTypeError(f"{text}: the folder {p.parent} does not exist")
+    _writable(text, p.absolute().parent)
     return p
 
 

@@ -1,0 +1,91 @@
+"""The answers a new user's first hour still got wrong: each bad input is one line with the right
+exit status (2 usage, 1 bad data) naming the fix, an output that cannot be written is refused
+before any work, and what a command skipped, found done or changed is said, not left to find."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from lola_data.cache import build_store_cache
+from lola_data.cli import main
+from shared_fixtures import FIXTURES
+from stream_helpers import spec_text, write_indexed
+
+BRIDGE = FIXTURES / "rlds" / "bridge_dataset"
+MIX = "mix --spec {spec} --store {store} --index-only --samples 24"
+
+
+@pytest.fixture(scope="module")
+def paths(tmp_path_factory) -> dict[str, str]:
+    root = tmp_path_factory.mktemp("answers")
+    store = root / "store"
+    write_indexed(store, "arm", [12, 9], ("primary", "wrist"))
+    build_store_cache(store, progress=False)
+    (root / "arm.yaml").write_text(spec_text([{"name": "arm", "weight": 1}], views=["primary", "wrist"]))
+    (root / "amr.yaml").write_text(spec_text([{"name": "amr", "weight": 1}], views=["primary", "wrist"]))
+    half = root / "half" / "bridge_dataset" / "1.0.0"  # a download that stopped after dataset_info.json
+    half.mkdir(parents=True)
+    shutil.copy(BRIDGE / "1.0.0" / "dataset_info.json", half)
+    old = root / "old_store"  # a LeRobot v2.1 dataset copied into a store as it was
+    shutil.copytree(store / "arm", old / "arm_v21")
+    info = json.loads((old / "arm_v21" / "meta" / "info.json").read_text())
+    (old / "arm_v21" / "meta" / "info.json").write_text(json.dumps(info | {"codebase_version": "v2.1"}))
+    return {"root": str(root), "store": str(store), "spec": str(root / "arm.yaml"), "typo_spec": str(root / "amr.yaml"),
+            "half": str(root / "half"), "old": str(old), "out": str(root / "out"), "rlds": str(BRIDGE.parent)}
+
+
+def one_line(err: str) -> list[str]:
+    """The lines a user reads, without tqdm's bars (closed before the error line)."""
+    return [line for line in err.splitlines() if line.strip() and "|" not in line]
+
+
+def run_case(template: str, paths: dict, capsys, **extra) -> tuple[int, str]:
+    rc = main(template.format(**paths, **extra).split())
+    err = capsys.readouterr().err
+    lines = one_line(err)
+    assert len(lines) == 1 and "Traceback" not in err, err
+    return rc, lines[0]
+
+
+# --- an output that cannot be written is found before any work ------------------------------------
+
+def _chattr(flag: str, folder: Path) -> bool:
+    return subprocess.run(["chattr", flag, str(folder)], capture_output=True).returncode == 0
+
+
+@pytest.fixture(scope="module")
+def read_only(tmp_path_factory):
+    """A folder nobody can write into, root included (root ignores mode bits: it gets the immutable
+    flag as well)."""
+    folder = tmp_path_factory.mktemp("ro")
+    folder.chmod(0o555)
+    immutable = os.geteuid() == 0 and _chattr("+i", folder)
+    if os.geteuid() == 0 and not immutable:
+        pytest.skip("running as root without chattr +i: no folder is read-only to this process")
+    yield str(folder)
+    if immutable:
+        _chattr("-i", folder)
+    folder.chmod(0o755)
+
+
+READ_ONLY = [
+    (f"{MIX} --report {{ro}}/r.json", "argument --report: {ro}/r.json: cannot write into {ro}"),
+    (f"{MIX} --preview {{ro}}/p.png", "argument --preview: {ro}/p.png: cannot write into {ro}"),
+    ("convert oxe {rlds} --out {ro}/s --max-episodes 1", "argument --out: {ro}/s: cannot write into {ro}"),
+    ("train --store {store} --spec {spec} --out {ro}/run --steps 1", "argument --out: {ro}/run: cannot write into {ro}"),
+    ("train --store {store} --spec {spec} --out {ro} --steps 1", "argument --out: {ro}: cannot write into {ro}"),
+]
+
+
+@pytest.mark.parametrize("template,fragment", READ_ONLY, ids=[c[0][:50] for c in READ_ONLY])
+def test_an_output_that_cannot_be_written_is_a_usage_line_before_any_work(template, fragment, paths, read_only,
+                                                                          capsys):
+    rc, line = run_case(template, paths, capsys, ro=read_only)
+    assert rc == 2 and fragment.format(ro=read_only) in line, line
+    assert os.listdir(read_only) == []
