@@ -4,18 +4,19 @@ from __future__ import annotations
 
 import argparse
 import gc
+import os
 import sys
 import traceback
 from pathlib import Path
 
 from lola_data import __version__
-from lola_data.cli_args import (DefaultsHelpFormatter, OneLineParser, check_names, comma_list,
+from lola_data.cli_args import (DefaultsHelpFormatter, OneLineParser, add_store, check_names, comma_list,
                                 deprecated_alias, did_you_mean, existing_dir, existing_file, int_in, nonneg_int,
                                 output_dir, output_file, positive_float, positive_int, required_options,
-                                store_datasets)
+                                store_datasets, the_store)
 from lola_data.cli_convert import add_convert
 from lola_data.cli_edit import add_edit, add_export
-from lola_data.errors import LolaDataError
+from lola_data.errors import LolaDataError, UsageError
 
 UNEXPECTED_EXIT = 70  # EX_SOFTWARE: an exception no check anticipated is a defect of lola-data
 
@@ -23,15 +24,17 @@ UNEXPECTED_EXIT = 70  # EX_SOFTWARE: an exception no check anticipated is a defe
 def _inspect(args: argparse.Namespace) -> None:
     from lola_data.store.summary import render
 
-    store_datasets(args.store)
-    print(render(args.store))
+    store = the_store(args)
+    store_datasets(store)
+    print(render(store))
 
 
 def _validate(args: argparse.Namespace) -> None:
     from lola_data.store.validate import validate_store
 
-    store_datasets(args.store)
-    for name, s in validate_store(args.store, deep=args.deep).items():
+    store = the_store(args)
+    store_datasets(store)
+    for name, s in validate_store(store, deep=args.deep).items():
         print(f"ok  {name}: {s['episodes']} episodes, {s['frames']} frames, {s['tasks']} tasks, cache {s['cache']}")
 
 
@@ -96,6 +99,9 @@ def _train(args: argparse.Namespace) -> None:
 
     known = [p.stem for p in CONFIGS.glob("*.yaml")]
     if args.config not in known and not Path(args.config).is_file():
+        if Path(args.config).suffix in (".yaml", ".yml") or "/" in args.config:  # meant as a path
+            raise UsageError(f"--config: {args.config}: no such file (a config is {', '.join(sorted(known))} "
+                             f"or the path of a YAML file)")
         raise LolaDataError(f"--config: no training config {args.config!r}{did_you_mean(args.config, known)}; "
                             f"or pass a YAML path")
     cfg = load_config(args.config)
@@ -241,34 +247,61 @@ def _add_mix(sub) -> None:
 
 
 def _cache_build(args: argparse.Namespace) -> None:
+    import time
+
     from lola_data.cache import CacheOptions, build_store_cache
+    from lola_data.cache.layout import MANIFEST, cache_dir
     from lola_data.store.reader import Store
 
-    names = store_datasets(args.store)
-    check_names("dataset", args.datasets or (), names, str(args.store))
+    store = the_store(args)
+    names = store_datasets(store)
+    datasets = _store_names(args.datasets, names) if args.datasets else None
+    check_names("dataset", datasets or (), names, str(store))
     if args.history_cameras:
-        store = Store(args.store)
-        cameras = {f.key.removeprefix("observation.images.") for n in (args.datasets or names)
-                   for f in store.open(n).features.user if f.is_visual}
+        cameras = {f.key.removeprefix("observation.images.") for n in (datasets or names)
+                   for f in Store(store).open(n).features.user if f.is_visual}
         check_names("camera", args.history_cameras, cameras, "--history-cameras")
     opt = CacheOptions(image_size=args.image_size, image_format=args.image_format, history_size=args.history_size,
                        history_format=args.history_format, resize=args.resize, jpeg_quality=args.jpeg_quality,
                        history_cameras=tuple(args.history_cameras) if args.history_cameras else None)
-    for name, m in build_store_cache(args.store, args.datasets, opt, force=args.force).items():
+
+    def manifest_id(name: str) -> tuple[int, int] | None:  # a build writes a new manifest; a fresh cache keeps its own
+        path = cache_dir(store / name) / MANIFEST
+        return (path.stat().st_ino, path.stat().st_mtime_ns) if path.exists() else None
+
+    before = {n: manifest_id(n) for n in (datasets or names)}
+    for name, m in build_store_cache(store, datasets, opt, force=args.force).items():
         total = sum(m["bytes"].values())
-        print(f"ok  {name}: {m['frames']} frames, {len(m['cameras'])} cameras, {total / 2**20:.1f} MiB "
-              f"({m['build_seconds']}s), resize {opt.resize}")
+        summary = f"{m['frames']} frames, {len(m['cameras'])} cameras, {total / 2**20:.1f} MiB"
+        if before[name] is not None and before[name] == manifest_id(name):
+            built = time.strftime("%Y-%m-%d %H:%M", time.localtime(before[name][1] / 1e9))
+            print(f"ok  {name}: cache already fresh, nothing to do ({summary}, built {built}; --force rebuilds it)")
+        else:
+            print(f"ok  {name}: {summary} ({m['build_seconds']}s), resize {opt.resize}")
         for key, n in m["non_finite"].items():
             if n:
                 print(f"lola-data: warning: {name}: {n} NaN/inf values in {key}; the stream masks them "
                       "(fill audit; `mix --strict` refuses them)", file=sys.stderr)
 
 
+def _store_names(requested: list[str], names: list[str]) -> list[str]:
+    """Dataset names as `convert` takes them: a store name, or an OXE registry alias of one
+    (`bridge` for bridge_dataset). Names that match neither are left for check_names to refuse."""
+    from converters.oxe.registry import Registry
+
+    registry = Registry()
+    out = []
+    for n in requested:
+        recipe = None if n in names else registry.resolve(n)
+        out.append(recipe.name if recipe is not None and recipe.name in names else n)
+    return out
+
+
 def _add_cache(sub) -> None:
     s = _group(sub, "cache", "the sampling cache in each dataset's lola/ sidecar").add_parser(
         "build", help="build (or refresh when stale) the sampling cache",
         description="Build (or refresh when stale) each dataset's sampling cache in <dataset>/lola/cache.")
-    s.add_argument("store", metavar="STORE", type=existing_dir, help="the store (a folder of datasets)")
+    add_store(s)
     s.add_argument("--datasets", type=comma_list, metavar="A,B", help="comma-separated dataset names (default: all)")
     s.add_argument("--resize", default="stretch", choices=["stretch", "pad", "crop"],
                    help="how frames of another aspect ratio become square")
@@ -338,11 +371,11 @@ def build_parser() -> argparse.ArgumentParser:
     _add_teleop(sub)
 
     s = sub.add_parser("inspect", help="a table of the datasets in a store")
-    s.add_argument("store", metavar="STORE", type=existing_dir, help="the store (a folder of datasets)")
+    add_store(s)
     s.set_defaults(func=_inspect)
 
     s = sub.add_parser("validate", help="check every invariant of every dataset in a store")
-    s.add_argument("store", metavar="STORE", type=existing_dir, help="the store (a folder of datasets)")
+    add_store(s)
     s.add_argument("--deep", action="store_true", help="decode every frame of the sampling cache (default: a spread)")
     s.set_defaults(func=_validate)
 
@@ -365,6 +398,9 @@ def main(argv: list[str] | None = None) -> int:
         if getattr(args, "debug", False):
             traceback.print_exc()
         return exc.exit_code
+    except BrokenPipeError:  # the reader left (`inspect STORE | head`): not an error of this command
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # Python's exit flush would raise again
+        return 141  # 128 + SIGPIPE, as a shell tool killed by the signal
     except KeyboardInterrupt:
         print("lola-data: interrupted; re-run the same command to resume", file=sys.stderr)
         return 130

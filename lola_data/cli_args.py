@@ -15,7 +15,7 @@ import tempfile
 from pathlib import Path
 from typing import Callable, Iterable, NoReturn
 
-from lola_data.errors import LolaDataError
+from lola_data.errors import LolaDataError, UsageError
 
 USAGE_EXIT = 2  # a malformed command line, as argparse and POSIX tools use
 
@@ -177,6 +177,46 @@ def store_datasets(store: Path) -> list[str]:
                             f"({store.absolute().parent})")
     raise LolaDataError(f"{store}: no datasets here (a store holds <dataset>/meta/info.json folders; "
                         f"`lola-data convert` writes them)")
+
+
+def add_store(parser: argparse.ArgumentParser) -> None:
+    """`--store STORE`, the spelling of every verb, and the positional `STORE` kept beside it."""
+    parser.add_argument("store_arg", nargs="?", type=existing_dir, metavar="STORE",
+                        help="the store (a folder of datasets); the same as --store")
+    parser.add_argument("--store", type=existing_dir, help="the store (a folder of datasets)")
+
+
+def the_store(args: argparse.Namespace) -> Path:
+    """The store of a verb that takes both spellings: one of them, or both naming one folder."""
+    given = [p for p in (args.store, args.store_arg) if p is not None]
+    if not given:
+        raise UsageError("the store is required: --store STORE (or STORE as the first argument)")
+    if len(given) == 2 and given[0].resolve() != given[1].resolve():
+        raise UsageError(f"two stores given: --store {given[0]} and {given[1]}; pass one")
+    return given[0]
+
+
+def dataset_folder(text: str, store: Path | None = None) -> Path:
+    """One dataset of a store, as STORE/DATASET or as a name in `store`; a store where a dataset
+    belongs, or a name the store lacks, is one line with the fix."""
+    from lola_data.store.reader import Store
+
+    path = store / text if store is not None else Path(text)
+    parent = path.parent
+    if not path.exists():
+        known = Store(parent).dataset_names() if parent.is_dir() else []
+        if known:
+            raise UsageError(f"{path}: no dataset {path.name!r} in {parent}{did_you_mean(path.name, known)}")
+        raise UsageError(f"{path}: no such folder")
+    if not path.is_dir():
+        raise UsageError(f"{path}: is a file, not a folder")
+    if not (path / "meta" / "info.json").exists():
+        inside = Store(path).dataset_names()
+        if inside:
+            raise UsageError(f"{path}: is a store, not a dataset; name one of its datasets: {path}/{inside[0]}"
+                             f"{' (datasets: ' + ', '.join(inside) + ')' if len(inside) > 1 else ''}")
+        raise UsageError(f"{path}: not a dataset (no meta/info.json)")
+    return path
 
 
 def deprecated_alias(new: str) -> type[argparse.Action]:

@@ -5,21 +5,22 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from lola_data.cli_args import comma_ints, existing_dir, output_dir, positive_float, required_options
+from lola_data.cli_args import comma_ints, dataset_folder, existing_dir, output_dir, positive_float, required_options
 from lola_data.errors import LolaDataError
 
 
 def _export(args: argparse.Namespace) -> None:
     from lola_data.export import export_lerobot_v21
 
-    r = export_lerobot_v21(args.dataset, args.out)
+    r = export_lerobot_v21(dataset_folder(args.dataset, args.store), args.out)
     print(f"exported {r['episodes']} episodes, {r['frames']} frames, {r['videos']} videos as LeRobot v2.1 "
           f"(+ meta/modality.json) -> {r['out']}")
 
 
 def add_export(sub) -> None:
     s = sub.add_parser("export", help="write a store dataset in another format (LeRobot v2.1 for openpi and GR00T)")
-    s.add_argument("dataset", metavar="STORE/DATASET", type=existing_dir, help="the store dataset to export")
+    s.add_argument("dataset", metavar="DATASET", help="the store dataset to export: STORE/DATASET, or its name with --store")
+    s.add_argument("--store", type=existing_dir, help="the store the DATASET name is in")
     required = required_options(s)
     required.add_argument("--format", required=True, choices=["lerobot-v2.1"], help="the format to write")
     required.add_argument("--out", required=True, type=output_dir, metavar="DIR", help="a new folder")
@@ -29,7 +30,7 @@ def add_export(sub) -> None:
 def _edit(args: argparse.Namespace) -> None:
     from lola_data import edit
 
-    root = Path(args.dataset)
+    root = dataset_folder(args.dataset, args.store)
     if args.op == "delete-episodes":
         r = edit.delete_episodes(root, args.episodes)
     elif args.op == "recompute-stats":
@@ -51,7 +52,8 @@ def _edit(args: argparse.Namespace) -> None:
 
 def add_edit(sub) -> None:
     s = sub.add_parser("edit", help="change a store dataset atomically (delete, split, merge, stats, views)")
-    s.add_argument("dataset", metavar="STORE/DATASET", type=existing_dir, help="the store dataset to change")
+    s.add_argument("dataset", metavar="DATASET", help="the store dataset to change: STORE/DATASET, or its name with --store")
+    s.add_argument("--store", type=existing_dir, help="the store the DATASET name is in")
     ops = s.add_subparsers(dest="op", required=True)
     o = ops.add_parser("delete-episodes", help="remove episodes (indices renumbered)")
     o.add_argument("episodes", type=comma_ints, help="comma-separated episode indices")

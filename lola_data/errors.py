@@ -14,6 +14,13 @@ class LolaDataError(Exception):
     exit_code = 1
 
 
+class UsageError(LolaDataError):
+    """A command line that parses but names something that is not there (a missing config file,
+    a store where a dataset belongs): exit status 2, as argparse's own usage errors."""
+
+    exit_code = 2
+
+
 def rebuilt(cls: type[LolaDataError], message: str) -> LolaDataError:
     """An error of class `cls` carrying `message`, made without its constructor (which may take
     parts, not a message): how an error crosses from a DataLoader worker to the main process."""

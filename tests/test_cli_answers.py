@@ -89,3 +89,43 @@ def test_an_output_that_cannot_be_written_is_a_usage_line_before_any_work(templa
     rc, line = run_case(template, paths, capsys, ro=read_only)
     assert rc == 2 and fragment.format(ro=read_only) in line, line
     assert os.listdir(read_only) == []
+
+
+# --- diagnoses that name the real problem and its fix -----------------------------------------------
+
+DIAGNOSES = [
+    ("convert oxe {half} --out {out}/s", 1,
+     "{half}/bridge_dataset/1.0.0: has dataset_info.json but no features.json"),
+    ("convert oxe {half}/bridge_dataset --out {out}/s", 1,
+     "{half}/bridge_dataset/1.0.0: has dataset_info.json but no features.json"),
+    ("train --config {root}/nope.yaml --store {store} --spec {spec} --out {out}/r", 2,
+     "--config: {root}/nope.yaml: no such file"),
+    ("export {store} --format lerobot-v2.1 --out {out}/x", 2,
+     "{store}: is a store, not a dataset; name one of its datasets: {store}/arm"),
+    ("export {store}/amr --format lerobot-v2.1 --out {out}/x", 2, "no dataset 'amr' in {store} (did you mean 'arm'?)"),
+    ("export --store {store} amr --format lerobot-v2.1 --out {out}/x", 2, "no dataset 'amr' in {store}"),
+    ("edit {store} recompute-stats", 2, "{store}: is a store, not a dataset"),
+    ("inspect {old}", 1, "codebase_version 'v2.1', expected 'v3.0'; `lola-data convert lerobot {old}/arm_v21 --out"),
+    ("validate {old}", 1, "`lola-data convert lerobot {old}/arm_v21 --out NEW_STORE` converts it to v3.0"),
+    ("mix --spec {typo_spec} --store {store} --index-only", 1, "did you mean 'arm' for 'amr'?"),
+    ("inspect", 2, "the store is required: --store STORE (or STORE as the first argument)"),
+    ("validate {store} --store {old}", 2, "two stores given: --store {old} and {store}; pass one"),
+    ("cache build", 2, "the store is required"),
+]
+
+
+@pytest.mark.parametrize("template,code,fragment", DIAGNOSES, ids=[c[0][:50] for c in DIAGNOSES])
+def test_a_bad_input_is_one_line_naming_the_problem_and_the_fix(template, code, fragment, paths, capsys):
+    rc, line = run_case(template, paths, capsys)
+    assert rc == code and fragment.format(**paths) in line, line
+
+
+def test_every_verb_takes_the_store_as_dash_dash_store_and_as_the_positional_alias(paths, capsys):
+    for verb in ("inspect", "validate", "cache build"):
+        assert main([*verb.split(), paths["store"]]) == 0
+        positional = capsys.readouterr().out
+        assert main([*verb.split(), "--store", paths["store"]]) == 0
+        assert capsys.readouterr().out == positional and "arm" in positional
+    out = Path(paths["out"]) / "exported"
+    assert main(["export", "--store", paths["store"], "arm", "--format", "lerobot-v2.1", "--out", str(out)]) == 0
+    assert json.loads((out / "meta" / "info.json").read_text())["codebase_version"] == "v2.1"

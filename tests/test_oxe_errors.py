@@ -101,8 +101,11 @@ def test_a_folder_that_is_not_a_tfds_dataset(tmp_path, capsys):
     (tmp_path / "junk" / "1.0.0" / "dataset_info.json").write_text("{}")
     assert main(["convert", "oxe", str(tmp_path / "junk" / "1.0.0"), "--out", str(tmp_path / "s")]) == 1
     err = capsys.readouterr().err.strip()
-    assert "\n" not in err and "not a TFDS dataset folder" in err
-    assert main(["convert", "oxe", str(tmp_path), "--out", str(tmp_path / "s")]) == 1
+    assert "\n" not in err and "1.0.0: has dataset_info.json but no features.json" in err
+    assert main(["convert", "oxe", str(tmp_path), "--out", str(tmp_path / "s")]) == 1  # the data_dir above it
+    assert "junk/1.0.0: has dataset_info.json but no features.json" in capsys.readouterr().err
+    (tmp_path / "other").mkdir()
+    assert main(["convert", "oxe", str(tmp_path / "other"), "--out", str(tmp_path / "s")]) == 1
     assert "neither a TFDS data_dir" in capsys.readouterr().err
 
 

@@ -17,7 +17,7 @@ from tqdm import tqdm
 
 from converters.oxe.action_encodings import ACTION_ENCODINGS
 from converters.oxe.registry import Recipe, Registry, RegistryError
-from converters.oxe.rlds import DecodeError, RldsDataset, RldsError, Shard, is_dataset_dir
+from converters.oxe.rlds import DecodeError, RldsDataset, RldsError, Shard, is_dataset_dir, missing_metadata
 from converters.oxe.standardize import EpisodeError, standardize
 from converters.oxe.tfrecord import RecordError
 from converters.report import write_report
@@ -75,6 +75,10 @@ def find_sources(src: Path, registry: Registry, names: list[str] | None) -> list
     else:
         found = {p.name: v for p in sorted(src.iterdir()) if p.is_dir() and (v := _latest_version(p))}
         if not found:
+            half = (missing_metadata(p) for p in (src, *src.glob("*"), *src.glob("*/*")) if p.is_dir())
+            problem = next((h for h in half if h), None)
+            if problem:  # a version folder whose download stopped half way: say which file it lacks
+                raise RldsError(problem)
             raise RldsError(f"{src}: neither a TFDS data_dir (<name>/<version>/dataset_info.json) nor a dataset folder")
     by_recipe: dict[str, tuple[Recipe, Path]] = {}
     for dirname, path in found.items():

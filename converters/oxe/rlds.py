@@ -38,15 +38,29 @@ class Shard:
         return f"{self.path.name} (split {self.split}, shard {self.index})"
 
 
+TFDS_METADATA = ("dataset_info.json", "features.json")
+
+
 def is_dataset_dir(path: Path) -> bool:
-    return (path / "dataset_info.json").is_file() and (path / "features.json").is_file()
+    return all((path / name).is_file() for name in TFDS_METADATA)
+
+
+def missing_metadata(path: Path) -> str | None:
+    """What a folder holding only one of the two TFDS metadata files lacks (an interrupted
+    download, usually), or None when it holds both or neither."""
+    have = [name for name in TFDS_METADATA if (path / name).is_file()]
+    if len(have) != 1:
+        return None
+    lacking = next(name for name in TFDS_METADATA if name not in have)
+    return f"{path}: has {have[0]} but no {lacking} (a TFDS dataset folder needs both; is the download complete?)"
 
 
 class RldsDataset:
     def __init__(self, path: str | Path):
         self.path = Path(path)
         if not is_dataset_dir(self.path):
-            raise RldsError(f"{self.path}: not a TFDS dataset folder (needs dataset_info.json and features.json)")
+            raise RldsError(missing_metadata(self.path)
+                            or f"{self.path}: not a TFDS dataset folder (needs dataset_info.json and features.json)")
         import tensorflow_datasets as tfds  # heavy import, only when a dataset is opened
 
         try:

@@ -120,8 +120,10 @@ def bind(spec: MixtureSpec, store: str | Path, *, allow_missing: bool = False) -
         found.append((d, next((n for n in (d.name, *d.aliases) if n in names), None)))
     missing = [d.name for d, n in found if n is None]
     if len(missing) == len(found):
+        close = next((f"; did you mean {c[0]!r} for {m!r}?" for m in missing
+                      if (c := difflib.get_close_matches(m, sorted(names), n=1))), "")
         raise SpecError(spec.path, None, "datasets", f"none of the spec's datasets is in {s.root} "
-                        f"(store has: {', '.join(sorted(names)) or 'nothing'})")
+                        f"(store has: {', '.join(sorted(names)) or 'nothing'}){close}")
     if missing and not allow_missing:
         first = next(d for d, n in found if n is None)
         close = difflib.get_close_matches(first.name, sorted(names - {n for _, n in found if n}), n=1)

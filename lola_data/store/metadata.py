@@ -52,7 +52,9 @@ def read_info(root: Path) -> dict:
     info = read_json(root / layout.INFO_PATH)
     version = info.get("codebase_version")
     if version != layout.CODEBASE_VERSION:
-        raise StoreError(f"{root / layout.INFO_PATH}: codebase_version {version!r}, expected 'v3.0'")
+        hint = (f"; `lola-data convert lerobot {root} --out NEW_STORE` converts it to v3.0"
+                if str(version).startswith("v2.") else "")
+        raise StoreError(f"{root / layout.INFO_PATH}: codebase_version {version!r}, expected 'v3.0'{hint}")
     return info
 
 
