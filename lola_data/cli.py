@@ -115,7 +115,9 @@ def _train(args: argparse.Namespace) -> None:
                     freeze_vlm=cfg.model.freeze_vlm or args.freeze_vlm)
     cfg = replace(cfg, model=model, steps=_given(args.steps, cfg.steps),
                   global_batch=_given(args.batch_size, cfg.global_batch), seed=_given(args.seed, cfg.seed),
-                  num_workers=_given(args.workers, cfg.num_workers), strategy=_given(args.strategy, cfg.strategy))
+                  num_workers=_workers(_given(args.workers, cfg.num_workers),
+                                       "--workers" if args.workers is not None else f"config {args.config}'s num_workers"),
+                  strategy=_given(args.strategy, cfg.strategy))
     if args.params or args.plan:
         _train_report(args, cfg)
         return
@@ -136,6 +138,19 @@ def _train(args: argparse.Namespace) -> None:
     else:
         print(f"nothing to train: {result.out / 'checkpoint.pt'} is already at step {result.steps} "
               f"(raise --steps to continue, or pass --fresh to start over)")
+
+
+def _workers(requested: int | None, flag: str) -> int | None:
+    """Worker processes capped at the usable cores, with one line saying so: more only queue for
+    the same cores (64 on 2 cores ran 25x slower), and the samples are the same for any count."""
+    from lola_data.stream.loader import usable_cores
+
+    cores = usable_cores()
+    if requested is None or requested <= cores:
+        return requested
+    print(f"lola-data: warning: {flag} {requested} is more than the {cores} CPU cores this process may use; "
+          f"running {cores} (the samples are the same for any worker count)", file=sys.stderr)
+    return cores
 
 
 def _given(value, default):
@@ -209,7 +224,7 @@ def _add_train(sub) -> None:
     s.add_argument("--gpus", type=positive_int, default=32, help="--plan: GPUs in the run")
     s.add_argument("--gpus-per-node", type=positive_int, default=8, help="--plan: GPUs per node (the shard group)")
     s.add_argument("--gpu-memory", default="40GiB", help="--plan: memory per GPU")
-    s.set_defaults(func=_train)
+    s.set_defaults(func=_train, resumes=True)  # from its last checkpoint
 
 
 def _mix(args: argparse.Namespace) -> None:
@@ -219,7 +234,8 @@ def _mix(args: argparse.Namespace) -> None:
         raise LolaDataError(f"--rank {args.rank} is not below --world-size {args.world_size} (ranks count from 0)")
     opt = MixOptions(samples=args.samples, seed=args.seed, rank=args.rank, world_size=args.world_size,
                      start_step=args.start_step, batch_size=args.batch_size, allow_missing=args.allow_missing,
-                     index_only=args.index_only, strict=args.strict, workers=args.workers, report=args.report,
+                     index_only=args.index_only, strict=args.strict, workers=_workers(args.workers, "--workers"),
+                     report=args.report,
                      dump_index=args.dump_index, preview=args.preview)
     run_mix(args.spec, args.store, opt)
     for what, p in (("report", opt.report), ("index", opt.dump_index), ("preview", opt.preview)):
@@ -238,8 +254,9 @@ def _add_mix(sub) -> None:
     s.add_argument("--start-step", type=nonneg_int, default=0, help="first global batch (resume point)")
     s.add_argument("--report", type=output_file, metavar="JSON", help="write the JSON report here")
     s.add_argument("--dump-index", type=output_file, metavar="PARQUET", help="write one parquet row per sample here")
-    s.add_argument("--preview", type=output_file, metavar="PNG",
-                   help="write a PNG: one row per dataset and target vs realized fractions")
+    s.add_argument("--preview", type=output_file, metavar="IMAGE",
+                   help="write a picture, PNG or JPEG by its suffix: one row per dataset, then target vs realized "
+                        "fractions")
     s.add_argument("--index-only", action="store_true", help="schedule only; skip frame decoding and assembly")
     s.add_argument("--strict", action="store_true",
                    help="fail when a dataset leaves a view slot empty (unless the spec maps it to null) or has NaN/inf")
@@ -401,8 +418,9 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:  # the reader left (`inspect STORE | head`): not an error of this command
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # Python's exit flush would raise again
         return 141  # 128 + SIGPIPE, as a shell tool killed by the signal
-    except KeyboardInterrupt:
-        print("lola-data: interrupted; re-run the same command to resume", file=sys.stderr)
+    except KeyboardInterrupt:  # only a verb whose writes are atomic and resumable may promise a resume
+        resume = "; re-run the same command to resume" if getattr(args, "resumes", False) else ""
+        print(f"lola-data: interrupted{resume}", file=sys.stderr)
         return 130
     except Exception as exc:  # anything else is a defect: one line, the traceback on request
         if getattr(args, "debug", False):

@@ -44,6 +44,7 @@ def _converter(conv, name: str, help: str, src_help: str, jobs: str | None, src_
         c.add_argument("--workers", dest="ray_cpus", type=positive_int, action=deprecated_alias("--ray-cpus"),
                        help=argparse.SUPPRESS)
     c.add_argument("--no-cache", action="store_true", help="do not build the sampling cache afterwards")
+    c.set_defaults(resumes=True)  # episodes are committed atomically; a re-run skips those done
     return c
 
 

@@ -129,3 +129,77 @@ def test_every_verb_takes_the_store_as_dash_dash_store_and_as_the_positional_ali
     out = Path(paths["out"]) / "exported"
     assert main(["export", "--store", paths["store"], "arm", "--format", "lerobot-v2.1", "--out", str(out)]) == 0
     assert json.loads((out / "meta" / "info.json").read_text())["codebase_version"] == "v2.1"
+
+
+# --- surprises made explicit -------------------------------------------------------------------------
+
+def _split_lengths() -> dict[str, int]:
+    info = json.loads((BRIDGE / "1.0.0" / "dataset_info.json").read_text())  # TFDS's own metadata
+    return {s["name"]: sum(int(n) for n in s["shardLengths"]) for s in info["splits"]}
+
+
+def test_convert_oxe_names_the_splits_it_leaves_and_a_second_run_says_already_complete(tmp_path, capsys):
+    argv = ["convert", "oxe", str(BRIDGE.parent), "--out", str(tmp_path / "s"), "--max-episodes", "2", "--no-cache"]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    others = {name: n for name, n in _split_lengths().items() if name != "train"}
+    assert others, "the Bridge sample has a split besides train"
+    left = ", ".join(f"{name} ({n} episodes)" for name, n in others.items())
+    assert f"bridge_dataset: converting split 'train'; not converted: {left}" in out, out
+    assert "2 episodes, " in out
+    assert main(argv) == 0
+    again = capsys.readouterr().out
+    assert "already complete: the store holds every episode asked for (bridge_dataset: 2 episodes)" in again
+    assert "0 episodes, 0 frames" not in again
+
+
+def test_cache_build_with_nothing_to_do_says_so_and_takes_the_aliases_of_convert(tmp_path, capsys):
+    write_indexed(tmp_path / "s", "bridge_dataset", [12, 9], ("primary",))
+    argv = ["cache", "build", "--store", str(tmp_path / "s"), "--datasets", "bridge"]  # the OXE registry's alias
+    assert main(argv) == 0
+    built = capsys.readouterr().out
+    assert built.startswith("ok  bridge_dataset: 21 frames, 1 cameras") and "s), resize stretch" in built, built
+    assert main(argv) == 0
+    fresh = capsys.readouterr().out
+    assert "ok  bridge_dataset: cache already fresh, nothing to do (21 frames, 1 cameras" in fresh, fresh
+    assert "resize" not in fresh
+
+
+def test_the_preview_suffix_picks_its_format_and_another_suffix_is_refused_before_sampling(paths, tmp_path, capsys):
+    for name, magic in (("p.jpg", b"\xff\xd8\xff"), ("p.png", b"\x89PNG\r\n\x1a\n")):  # the formats' signatures
+        argv = ["mix", "--spec", paths["spec"], "--store", paths["store"], "--samples", "12", "--workers", "0",
+                "--preview", str(tmp_path / name)]
+        assert main(argv) == 0, capsys.readouterr().err
+        assert (tmp_path / name).read_bytes().startswith(magic), name
+    capsys.readouterr()
+    rc, line = run_case(f"{MIX} --preview {{out}}.gif", paths, capsys)
+    assert rc == 2 and "--preview" in line and ".gif: the suffix picks the format: .png, .jpg, .jpeg" in line
+    assert capsys.readouterr().out == ""  # refused before any sampling
+
+
+def test_ctrl_c_promises_a_resume_only_where_one_exists(paths, capsys, monkeypatch):
+    import lola_data.stream.run
+    import lola_data.train.trainer
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(lola_data.stream.run, "run_mix", interrupted)
+    monkeypatch.setattr(lola_data.train.trainer, "train", interrupted)
+    assert main(MIX.format(**paths).split()) == 130
+    assert capsys.readouterr().err == "lola-data: interrupted\n"  # mix writes nothing to resume from
+    assert main(f"train --store {paths['store']} --spec {paths['spec']} --out {paths['out']}/r".split()) == 130
+    assert capsys.readouterr().err.endswith("lola-data: interrupted; re-run the same command to resume\n")
+
+
+def test_more_workers_than_cores_is_one_warning_and_runs_on_the_cores(paths, tmp_path, capsys):
+    cores = len(os.sched_getaffinity(0))
+    report = tmp_path / "r.json"
+    argv = ["mix", "--spec", paths["spec"], "--store", paths["store"], "--samples", "24", "--workers", "1000",
+            "--report", str(report)]
+    assert main(argv) == 0
+    err = capsys.readouterr().err
+    assert (f"lola-data: warning: --workers 1000 is more than the {cores} CPU cores this process may use; "
+            f"running {cores}") in err
+    assert "UserWarning" not in err and "worker processes in total" not in err  # torch's own warning
+    assert json.loads(report.read_text())["workers"] == cores

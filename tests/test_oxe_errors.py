@@ -91,6 +91,7 @@ def test_bad_records_fail_in_one_line_or_are_skipped_and_reported(tmp_path, caps
     report = json.loads(Path(out.split("report: ")[1].split()[0]).read_text())
     assert len(report["skipped"]) == 1 and expected in report["skipped"][0]["error"]
     assert report["skipped"][0]["record"] == 1 and report["skipped"][0]["shard"] == str(shard)
+    assert f"1 skipped ({later_lost} episodes lost)" in out and f"({later_lost} episodes lost: this record" in out
     validate_store(store)
     # shard 0 keeps record 0 (and record 2 when only record 1 was bad); shard 1 converts whole
     assert DatasetReader(store / NAME).num_episodes == 6 - later_lost

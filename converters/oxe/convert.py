@@ -135,6 +135,17 @@ def shard_jobs(sources: list[tuple[Recipe, Path]], split: str, max_episodes: int
     return jobs
 
 
+def _other_splits(sources: list[tuple[Recipe, Path]], split: str) -> dict[str, dict[str, int]]:
+    """Per dataset, the splits other than the one converted, with their episode counts."""
+    out = {}
+    for recipe, path in sources:
+        info = RldsDataset(path).info.splits
+        others = {name: int(info[name].num_examples) for name in info.keys() if name != split}
+        if others:
+            out[recipe.name] = others
+    return out
+
+
 def episode_key(shard: Shard, record: int) -> str:
     return f"{shard.split}/{shard.index:05d}/{record:09d}"
 
@@ -160,7 +171,7 @@ def convert_shard(job: ShardJob, recipe: Recipe, rlds: RldsDataset, writer: Data
                 if not skip_bad:
                     raise
                 res.skipped.append({"dataset": recipe.name, "shard": str(job.shard.path), "record": record,
-                                    "error": str(exc)})
+                                    "error": str(exc), "episodes_lost": 1})
                 continue
             if std is None:
                 res.dropped += 1
@@ -175,7 +186,9 @@ def convert_shard(job: ShardJob, recipe: Recipe, rlds: RldsDataset, writer: Data
     except RecordError as exc:  # framing or decoding broke: the rest of this shard cannot be trusted
         if not skip_bad:
             raise
-        res.skipped.append({"dataset": recipe.name, "shard": str(exc.path), "record": exc.record, "error": str(exc)})
+        lost = sum(1 for k in keys[exc.record:] if not writer.done(k))  # this record and every later one
+        res.skipped.append({"dataset": recipe.name, "shard": str(exc.path), "record": exc.record, "error": str(exc),
+                            "episodes_lost": lost})
     return res
 
 
@@ -211,6 +224,10 @@ def run_oxe(src: str | Path, store: str | Path, opt: OxeOptions) -> dict:
     jobs = shard_jobs(sources, opt.split, opt.max_episodes)
     total = sum(j.limit for j in jobs)
     names = [r.name for r, _ in sources]
+    other_splits = _other_splits(sources, opt.split)
+    for name, splits in other_splits.items():  # a TFDS dataset has several; say which ones stay behind
+        left = ", ".join(f"{split} ({n} episodes)" for split, n in splits.items())
+        print(f"{name}: converting split {opt.split!r}; not converted: {left} (--split NAME converts another)")
     print(f"converting {len(names)} dataset(s) ({', '.join(names)}): {total} episodes in {len(jobs)} shard(s)"
           f"{' on Ray' if opt.ray else ''}")
     t0 = time.perf_counter()
@@ -222,7 +239,8 @@ def run_oxe(src: str | Path, store: str | Path, opt: OxeOptions) -> dict:
         else:
             results = _in_process(jobs, registry, store, opt, bar)
     seconds = time.perf_counter() - t0
-    report = {"src": str(src), "store": str(store), "datasets": names, "split": opt.split, "ray": opt.ray,
+    report = {"src": str(src), "store": str(store), "datasets": names, "split": opt.split,
+              "splits_not_converted": other_splits, "ray": opt.ray,
               "seconds": round(seconds, 3), "episodes": sum(r.episodes for r in results),
               "frames": sum(r.frames for r in results), "dropped_by_keep_if": sum(r.dropped for r in results),
               "skipped": [s for r in results for s in r.skipped],
@@ -235,11 +253,18 @@ def run_oxe(src: str | Path, store: str | Path, opt: OxeOptions) -> dict:
         build_store_cache(store, written, progress=opt.progress)
     path = write_report(store, "oxe", report)
     report["report_path"] = str(path)
-    print(f"{report['episodes']} episodes, {report['frames']} frames in {seconds:.1f}s "
-          f"({report['episodes_per_second']} episodes/s, {report['frames_per_second']} frames/s); "
-          f"{len(report['skipped'])} skipped; report: {path}")
+    lost = sum(s["episodes_lost"] for s in report["skipped"])
+    if report["episodes"] == 0 and not report["skipped"] and written == names:
+        held = ", ".join(f"{n}: {k} episodes" for n, k in report["store_episodes"].items())
+        print(f"already complete: the store holds every episode asked for ({held}); nothing converted; "
+              f"report: {path}")
+    else:
+        print(f"{report['episodes']} episodes, {report['frames']} frames in {seconds:.1f}s "
+              f"({report['episodes_per_second']} episodes/s, {report['frames_per_second']} frames/s); "
+              f"{len(report['skipped'])} skipped{f' ({lost} episodes lost)' if lost else ''}; report: {path}")
     for s in report["skipped"]:
-        print(f"  skipped: {s['error']}")
+        print(f"  skipped: {s['error']} ({s['episodes_lost']} episodes lost: "
+              f"{'this record' if s['episodes_lost'] == 1 else 'this record and the rest of its shard'})")
     for name in names:
         clipped = [c["frames"] for c in report["gripper_clipped"] if c["dataset"] == name]
         if clipped:

@@ -132,11 +132,16 @@ _RESUME_HINTS = {"seed": "the seed differs (--seed or the spec's seed:)",
                  "datasets": "the store holds other datasets of the spec (--store, --allow-missing)"}
 
 
+def usable_cores() -> int:
+    """CPU cores this process may run on (its affinity, not the machine's count)."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    return cores or 1
+
+
 def default_workers(steps: int) -> int:
     """`mix`'s default: one worker per usable CPU core, at most 8 and at most one per batch;
     none where that would be one worker (it only adds the hand-over to in-process work)."""
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    n = min(cores if cores else 1, 8, steps)
+    n = min(usable_cores(), 8, steps)
     return n if n > 1 else 0
 
 

@@ -1,5 +1,8 @@
 """`lola-data mix --preview PNG`: what the stream feeds the model, at a glance.
 
+The file's suffix picks the format, .png or .jpg/.jpeg; any other suffix is refused before the
+run (writing PNG bytes under a .jpg name, as an image library would not, misleads every viewer).
+
 One row per dataset (its first sample in the run): the current view slots, each labelled with
 its slot name (a slot the dataset has no camera for is a grey "no camera" tile, as the model
 sees zeros there), the history strip (oldest first, each frame labelled with its offset in
@@ -10,6 +13,7 @@ realized percentage per dataset on a linear axis with the numbers on the bars.
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
 import cv2
@@ -22,6 +26,7 @@ import numpy as np  # noqa: E402
 from lola_data.store.atomic import atomic_write  # noqa: E402
 from lola_data.stream.loader import StreamPlan  # noqa: E402
 
+PREVIEW_FORMATS = {".png": "png", ".jpg": "jpeg", ".jpeg": "jpeg"}  # suffix -> matplotlib format
 _THUMB = 112  # pixels per current view in the sheet
 _LABEL = 16  # pixels of the label band above each tile
 _GAP = 8
@@ -134,9 +139,8 @@ def write_preview(path: Path, plan: StreamPlan, first_seen: dict[int, int], repo
     fig.suptitle(f"per dataset: the current view slots, then the history of {sample.history_view} oldest first, "
                  f"labelled in seconds from the anchor frame; hatched \"pad\" = before the episode start "
                  f"(first frame repeated, masked)", x=0.01, ha="left", fontsize=9)
-    tmp = Path(path).with_suffix(".tmp.png")
-    fig.savefig(tmp, dpi=80)
+    encoded = io.BytesIO()
+    fig.savefig(encoded, dpi=80, format=PREVIEW_FORMATS[Path(path).suffix.lower()])
     plt.close(fig)
-    atomic_write(Path(path), tmp.read_bytes())
-    tmp.unlink()
+    atomic_write(Path(path), encoded.getvalue())
     return Path(path)

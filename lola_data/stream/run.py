@@ -13,6 +13,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 from tqdm import tqdm
 
+from lola_data.errors import UsageError
 from lola_data.mixture.filters import render_filters
 from lola_data.mixture.schedule import Rows
 from lola_data.store.atomic import atomic_write, atomic_write_json
@@ -54,6 +55,12 @@ def _max_running_deviation(per_batch: list[np.ndarray], targets: np.ndarray) -> 
 
 
 def run_mix(spec: str | Path, store: str | Path, opt: MixOptions) -> dict:
+    if opt.preview:  # found before sampling, not after it
+        from lola_data.stream.preview import PREVIEW_FORMATS
+
+        if Path(opt.preview).suffix.lower() not in PREVIEW_FORMATS:
+            raise UsageError(f"--preview {opt.preview}: the suffix picks the format: "
+                             f"{', '.join(PREVIEW_FORMATS)}")
     plan = StreamPlan(store, spec, opt.batch_size, opt.seed, opt.allow_missing)
     if plan.mixture.warning:
         print(f"lola-data: warning: {plan.mixture.warning}", file=sys.stderr)
