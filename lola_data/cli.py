@@ -126,9 +126,13 @@ def _train(args: argparse.Namespace) -> None:
         raise LolaDataError(f"train needs {', '.join(missing)} (or --params / --plan for the reports alone)")
     from lola_data.train.trainer import train
 
+    from lola_data.mixture.spec import load_spec
+
     source = "--batch-size" if args.batch_size is not None else f"config {args.config}"
+    seed = (f"seed {cfg.seed} ({'--seed' if args.seed is not None else f'config {args.config}'})"
+            if cfg.seed is not None else f"seed {load_spec(args.spec).seed} (the spec's, as mix takes it)")
     print(f"train: config {args.config}, {cfg.steps} steps, global batch {cfg.global_batch} ({source}), "
-          f"seed {cfg.seed}, {cfg.num_workers} DataLoader workers -> {args.out}")
+          f"{seed}, {cfg.num_workers} DataLoader workers -> {args.out}")
     result = train(cfg, args.store, args.spec, args.out, resume=not args.fresh, overfit=args.overfit,
                    allow_missing=args.allow_missing, init=args.init_from)
     if result.dataset_counts:  # batches this run trained on (a finished run resumed trains none)
@@ -137,7 +141,8 @@ def _train(args: argparse.Namespace) -> None:
               f"curve: {result.out / 'loss.png'}")
     else:
         print(f"nothing to train: {result.out / 'checkpoint.pt'} is already at step {result.steps} "
-              f"(raise --steps to continue, or pass --fresh to start over)")
+              f"(a longer run is another learning-rate schedule: --fresh --steps N starts one over; "
+              f"--init-from {result.out} --out NEW_RUN trains a new run from these weights)")
 
 
 def _workers(requested: int | None, flag: str) -> int | None:
@@ -167,7 +172,8 @@ def _data_flags(s: argparse.ArgumentParser, defaults_from: str, workers_default:
                        + ("" if required else "; required unless --params"))
     s.add_argument("--batch-size", type=positive_int, metavar="B",
                    help=f"the global batch, summed over ranks (default: the {defaults_from}'s)")
-    s.add_argument("--seed", type=nonneg_int, help=f"the stream's seed (default: the {defaults_from}'s)")
+    s.add_argument("--seed", type=nonneg_int, help="the stream's seed, and train's for weights and noise "
+                   "(default: the spec's, in mix and train alike)")
     s.add_argument("--workers", type=nonneg_int, metavar="N",
                    help=f"DataLoader worker processes that assemble samples (default: {workers_default})")
     s.add_argument("--allow-missing", action="store_true",

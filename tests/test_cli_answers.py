@@ -28,6 +28,8 @@ def paths(tmp_path_factory) -> dict[str, str]:
     write_indexed(store, "arm", [12, 9], ("primary", "wrist"))
     build_store_cache(store, progress=False)
     (root / "arm.yaml").write_text(spec_text([{"name": "arm", "weight": 1}], views=["primary", "wrist"]))
+    (root / "light.yaml").write_text(spec_text([{"name": "arm", "weight": 1}], views=["primary", "wrist"],
+                                               history={"frames": 2, "spacing_s": 0.1}))  # cheap to train on
     (root / "amr.yaml").write_text(spec_text([{"name": "amr", "weight": 1}], views=["primary", "wrist"]))
     half = root / "half" / "bridge_dataset" / "1.0.0"  # a download that stopped after dataset_info.json
     half.mkdir(parents=True)
@@ -36,7 +38,7 @@ def paths(tmp_path_factory) -> dict[str, str]:
     shutil.copytree(store / "arm", old / "arm_v21")
     info = json.loads((old / "arm_v21" / "meta" / "info.json").read_text())
     (old / "arm_v21" / "meta" / "info.json").write_text(json.dumps(info | {"codebase_version": "v2.1"}))
-    return {"root": str(root), "store": str(store), "spec": str(root / "arm.yaml"), "typo_spec": str(root / "amr.yaml"),
+    return {"root": str(root), "store": str(store), "spec": str(root / "arm.yaml"), "light": str(root / "light.yaml"), "typo_spec": str(root / "amr.yaml"),
             "half": str(root / "half"), "old": str(old), "out": str(root / "out"), "rlds": str(BRIDGE.parent)}
 
 
@@ -203,3 +205,59 @@ def test_more_workers_than_cores_is_one_warning_and_runs_on_the_cores(paths, tmp
             f"running {cores}") in err
     assert "UserWarning" not in err and "worker processes in total" not in err  # torch's own warning
     assert json.loads(report.read_text())["workers"] == cores
+
+
+# --- train: a resume keeps its schedule; one seed rule with mix ---------------------------------------
+
+TINY = ("model:\n  state_dim: 6\n  action: {horizon: 8, dim: 4}\n"  # the defaults' tiny model, sized to the spec
+        "global_batch: 2\nlr: 1.0e-3\nwarmup: 2\nmin_lr_ratio: 0.1\nlog_every: 1000\nckpt_every: 5\n")
+
+
+def documented_lrs(steps: int, lr: float = 1e-3, warmup: int = 2, floor: float = 0.1) -> list[float]:
+    """docs/training.md's schedule: linear warmup, then a cosine down to floor x lr at the last step."""
+    import math
+
+    return [lr * (s + 1) / warmup if s < warmup else
+            lr * (floor + (1 - floor) * 0.5 * (1 + math.cos(math.pi * (s - warmup) / (steps - warmup))))
+            for s in range(steps)]
+
+
+def test_a_resume_to_more_steps_is_refused_because_10_plus_10_steps_are_not_a_20_step_run(paths, tmp_path, capsys):
+    (tmp_path / "tiny.yaml").write_text(TINY)
+    run = tmp_path / "run"
+
+    def train(steps: int, *extra: str) -> int:
+        return main(["train", "--config", str(tmp_path / "tiny.yaml"), "--store", paths["store"], "--spec",
+                     paths["light"], "--out", str(run), "--steps", str(steps), *extra])
+
+    assert train(10) == 0
+    ten = json.loads((run / "train_log.json").read_text())
+    capsys.readouterr()
+    rc, line = run_case("train --config {cfg} --store {store} --spec {light} --out {run} --steps 20", paths, capsys,
+                        cfg=tmp_path / "tiny.yaml", run=run)
+    assert rc == 1 and "resuming would change the run's learning-rate schedule (steps 10 -> 20)" in line, line
+    assert "pass --steps 10 to finish it" in line and "train --fresh" in line and f"--init-from {run}" in line
+    assert json.loads((run / "train_log.json").read_text()) == ten  # refused before any step
+    assert train(20, "--fresh") == 0
+    twenty = json.loads((run / "train_log.json").read_text())
+    assert ten["lrs"] == pytest.approx(documented_lrs(10)) and twenty["lrs"] == pytest.approx(documented_lrs(20))
+    assert len(twenty["losses"]) == 20 and len(ten["losses"]) == 10
+    # why the resume is refused: the first 10 steps of a 20-step run take other rates than a 10-step run
+    assert twenty["lrs"][:10] != pytest.approx(ten["lrs"])
+    # the same length resumes, and says there is nothing left
+    assert train(20) == 0 and "is already at step 20" in capsys.readouterr().out
+
+
+def test_mix_and_train_take_the_seed_of_the_spec_unless_one_is_given(paths, tmp_path, capsys):
+    import yaml
+
+    spec_seed = yaml.safe_load(Path(paths["light"]).read_text())["seed"]
+    (tmp_path / "tiny.yaml").write_text(TINY)
+    assert main(f"{MIX.replace('{spec}', '{light}')} --report {tmp_path}/mix.json".format(**paths).split()) == 0
+    assert json.loads((tmp_path / "mix.json").read_text())["seed"] == spec_seed
+    for extra, seed in (([], spec_seed), (["--seed", "5"], 5)):
+        run = tmp_path / f"run{seed}"
+        assert main(["train", "--config", str(tmp_path / "tiny.yaml"), "--store", paths["store"], "--spec",
+                     paths["light"], "--out", str(run), "--steps", "1", *extra]) == 0
+        assert json.loads((run / "train_log.json").read_text())["config"]["seed"] == seed
+    assert f"seed {spec_seed} (the spec's, as mix takes it)" in capsys.readouterr().out

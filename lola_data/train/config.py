@@ -79,7 +79,7 @@ class TrainConfig:
     activation_checkpointing: bool = False
     bf16: bool = True  # autocast where the device supports it (CUDA)
     euler_steps: int = 10
-    seed: int = 0
+    seed: int | None = None  # None: the mixture spec's seed, as `mix` takes it
     num_workers: int = 0
     log_every: int = 5
     ckpt_every: int = 20

@@ -20,7 +20,7 @@ import sys
 import time
 from collections import Counter
 from contextlib import nullcontext
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import torch
@@ -106,13 +106,13 @@ def _full(strict: bool = True):
 
 
 def save_checkpoint(path: Path, model: nn.Module, opt, step: int, loader_state: dict, losses: list[float],
-                    rank: int) -> None:
+                    rank: int, *, schedule: dict | None = None, lrs: list[float] | None = None) -> None:
     """Called on every rank (gathering FSDP shards is collective); rank 0 writes, atomically."""
     from torch.distributed.checkpoint.state_dict import get_model_state_dict, get_optimizer_state_dict
 
     state = {"model": get_model_state_dict(model, options=_full()),
              "optimizer": get_optimizer_state_dict(model, opt, options=_full()),
-             "step": step, "data": loader_state, "losses": losses}
+             "step": step, "data": loader_state, "losses": losses, "schedule": schedule, "lrs": lrs or []}
     if rank == 0:
         tmp = path.with_suffix(".tmp")
         torch.save(state, tmp)
@@ -152,6 +152,30 @@ def load_checkpoint(path: Path, model: nn.Module, opt) -> dict:
     return ckpt
 
 
+def schedule_of(cfg: TrainConfig) -> dict:
+    """What fixes every step's learning rate: the cosine is planned over `steps`, so a run's length
+    is part of its schedule."""
+    return {"steps": cfg.steps, "warmup": cfg.warmup, "lr": cfg.lr, "min_lr_ratio": cfg.min_lr_ratio}
+
+
+def check_schedule(path: Path, saved: dict | None, cfg: TrainConfig, out: Path) -> None:
+    """A resume keeps the run's schedule, or is refused. Rejected: re-planning the cosine over the
+    new --steps on resume (what training did before): 10 steps, then resumed to 20, took other
+    rates than a 20-step run from the start, with nothing in the log to say so."""
+    if saved is None:
+        raise LolaDataError(f"{path}: records no learning-rate schedule (written by an older lola-data), so a "
+                            f"resume cannot keep it; start over with --fresh")
+    wanted = schedule_of(cfg)
+    changed = [k for k in wanted if saved.get(k) != wanted[k]]
+    if not changed:
+        return
+    what = ", ".join(f"{k} {saved.get(k)} -> {wanted[k]}" for k in changed)
+    way = (f"pass --steps {saved['steps']} to finish it, " if changed == ["steps"] else "")
+    raise LolaDataError(f"{path}: resuming would change the run's learning-rate schedule ({what}), and its "
+                        f"steps would not train as one run of that length from the start; {way}start over with "
+                        f"train --fresh, or train a new run from its weights: --init-from {out} --out NEW_RUN")
+
+
 def init_from(model: nn.Module, run: str | Path) -> None:
     """Weights of a LoLA run (its checkpoint.pt), not its optimizer, schedule or data state."""
     path = Path(run) / "checkpoint.pt" if Path(run).is_dir() else Path(run)
@@ -170,9 +194,11 @@ def train(cfg: TrainConfig, store: str | Path, spec: str | Path, out: str | Path
     out = Path(out)
     if rank == 0:
         out.mkdir(parents=True, exist_ok=True)
-    torch.manual_seed(cfg.seed)  # identical initial weights on every rank
     loader = make_dataloader(store, spec, cfg.global_batch, rank=rank, world_size=world,
                              num_workers=cfg.num_workers, seed=cfg.seed, allow_missing=allow_missing)
+    # mix's rule: the seed is the spec's unless one is given; it also seeds the weights and the flow noise
+    cfg = replace(cfg, seed=loader.plan.seed)
+    torch.manual_seed(cfg.seed)  # identical initial weights on every rank
     if rank == 0 and loader.plan.mixture.warning:
         print(f"lola-data: warning: {loader.plan.mixture.warning}", file=sys.stderr)
     sample = loader.plan.spec.sample
@@ -197,10 +223,11 @@ def train(cfg: TrainConfig, store: str | Path, spec: str | Path, out: str | Path
     no_decay = [p for p in params if p.ndim < 2]
     opt = torch.optim.AdamW([{"params": decay, "weight_decay": cfg.weight_decay},
                              {"params": no_decay, "weight_decay": 0.0}], lr=cfg.lr, betas=cfg.betas)
-    step, losses = 0, []
+    step, losses, lrs = 0, [], []
     if resume and ckpt_path.exists():
         ckpt = load_checkpoint(ckpt_path, model, opt)
-        step, losses = ckpt["step"], ckpt["losses"]
+        check_schedule(ckpt_path, ckpt.get("schedule"), cfg, out)
+        step, losses, lrs = ckpt["step"], ckpt["losses"], ckpt.get("lrs", [])
         loader.load_state_dict(ckpt["data"])
         log(f"resumed from {ckpt_path} at step {step}")
     per_rank = cfg.global_batch // world
@@ -225,8 +252,9 @@ def train(cfg: TrainConfig, store: str | Path, spec: str | Path, out: str | Path
                 log(render_audit(audit.to_json()))
                 audit = None
         batch = _to(batch, device)
+        lrs.append(_lr(cfg, step))
         for g in opt.param_groups:
-            g["lr"] = _lr(cfg, step)
+            g["lr"] = lrs[-1]
         n_real = _all_sum(batch["action_mask"].sum().float().clone())  # global count: exact global mean
         total = torch.zeros((), device=device)
         chunks = _micro(batch, micro)
@@ -251,10 +279,12 @@ def train(cfg: TrainConfig, store: str | Path, spec: str | Path, out: str | Path
             log(f"step {step:6d}  loss {losses[-1]:.4f}  lr {_lr(cfg, step - 1):.2e}  {sps:7.1f} samples/s  "
                 f"datasets {dict(counts.most_common(4))}")
         if step % cfg.ckpt_every == 0 or step == cfg.steps:
-            save_checkpoint(ckpt_path, model, opt, step, loader.state_dict(), losses, rank)
+            save_checkpoint(ckpt_path, model, opt, step, loader.state_dict(), losses, rank,
+                            schedule=schedule_of(cfg), lrs=lrs)
     result = RunResult(out, step, losses, seen / max(time.perf_counter() - t0, 1e-9), dict(counts))
     if rank == 0:
-        (out / "train_log.json").write_text(json.dumps({"config": to_dict(cfg), "losses": losses, "steps": step,
+        (out / "train_log.json").write_text(json.dumps({"config": to_dict(cfg), "losses": losses, "lrs": lrs,
+                                                        "steps": step,
                                                         "samples_per_second": result.samples_per_second,
                                                         "dataset_counts": result.dataset_counts}, indent=1))
         plot_losses(losses, out / "loss.png", cfg)
