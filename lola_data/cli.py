@@ -124,6 +124,10 @@ def _train(args: argparse.Namespace) -> None:
     missing = [f"--{k}" for k in ("store", "spec", "out") if getattr(args, k) is None]
     if missing:
         raise LolaDataError(f"train needs {', '.join(missing)} (or --params / --plan for the reports alone)")
+    if vlm.kind == "qwen2_5_vl" and vlm.pretrained:  # before the store is opened, not minutes into the run
+        from lola_data.train.vlm_qwen import check_reachable
+
+        check_reachable(vlm.pretrained)
     from lola_data.train.trainer import train
 
     from lola_data.mixture.spec import load_spec

@@ -261,3 +261,35 @@ def test_mix_and_train_take_the_seed_of_the_spec_unless_one_is_given(paths, tmp_
                      paths["light"], "--out", str(run), "--steps", "1", *extra]) == 0
         assert json.loads((run / "train_log.json").read_text())["config"]["seed"] == seed
     assert f"seed {spec_seed} (the spec's, as mix takes it)" in capsys.readouterr().out
+
+
+@pytest.fixture
+def no_hub(tmp_path, monkeypatch):
+    """An empty Hugging Face cache and a hub endpoint on a closed local port (no test leaves 127.0.0.1)."""
+    import socket
+
+    from huggingface_hub import constants
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]  # closed again when the block ends: connecting is refused
+    monkeypatch.setattr(constants, "HF_HUB_CACHE", str(tmp_path / "hf-cache"))
+    monkeypatch.setattr(constants, "ENDPOINT", f"http://127.0.0.1:{port}")
+    for name in ("HF_HUB_OFFLINE", "TRANSFORMERS_OFFLINE", "HTTPS_PROXY", "https_proxy", "ALL_PROXY", "all_proxy"):
+        monkeypatch.delenv(name, raising=False)
+    return port
+
+
+def test_a_hub_checkpoint_that_cannot_be_had_is_one_line_naming_vlm_dir_and_the_offline_variable(
+        paths, no_hub, monkeypatch, capsys):
+    argv = f"train --config lola-10b --store {paths['store']} --spec {paths['spec']} --out {paths['out']}/q".split()
+    monkeypatch.setenv("HF_HUB_OFFLINE", "1")
+    assert main(argv) == 1
+    err = [line for line in one_line(capsys.readouterr().err) if "warning:" not in line]
+    assert len(err) == 1 and "Qwen/Qwen2.5-VL-7B-Instruct: not in the local Hugging Face cache" in err[0], err
+    assert "HF_HUB_OFFLINE=1 forbids downloading it; pass --vlm DIR" in err[0]
+    monkeypatch.delenv("HF_HUB_OFFLINE")
+    assert main(argv) == 1
+    err = [line for line in one_line(capsys.readouterr().err) if "warning:" not in line]
+    assert len(err) == 1 and f"127.0.0.1:{no_hub} cannot be reached (Connection refused)" in err[0], err
+    assert "pass --vlm DIR" in err[0] and "offline, set HF_HUB_OFFLINE=1" in err[0]

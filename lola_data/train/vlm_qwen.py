@@ -19,6 +19,8 @@ the memory plan, on the meta device); it has no tokenizer and cannot run.
 from __future__ import annotations
 
 import contextvars
+import os
+from pathlib import Path
 
 import torch
 from torch import nn
@@ -113,11 +115,46 @@ def _check_sizes(cfg: VLMConfig, text, source: str) -> None:
         raise LolaDataError(f"{source}: the training config's vlm sizes differ from the checkpoint's: {', '.join(wrong)}")
 
 
+OFFLINE_VARIABLES = ("HF_HUB_OFFLINE", "TRANSFORMERS_OFFLINE")
+
+
+def check_reachable(source: str) -> None:
+    """A checkpoint that is neither a folder, nor in the local Hugging Face cache, nor downloadable
+    now is one line at once. Rejected: leaving it to `from_pretrained`, whose retries took 28 s
+    offline before an error that named neither --vlm nor the offline variables."""
+    import socket
+    from urllib.parse import urlsplit
+
+    from huggingface_hub import constants, try_to_load_from_cache
+
+    fix = f"pass --vlm DIR (a downloaded Qwen2.5-VL checkpoint), or download it first: hf download {source}"
+    if Path(source).expanduser().exists() or source.startswith(("/", ".", "~")) or source.count("/") != 1:
+        if not Path(source).expanduser().is_dir():
+            raise LolaDataError(f"{source}: cannot load a Qwen2.5-VL checkpoint (no such folder)")
+        return
+    if isinstance(try_to_load_from_cache(source, "config.json"), str):
+        return  # in the local cache: from_pretrained reads it there
+    offline = [v for v in OFFLINE_VARIABLES if os.environ.get(v, "").upper() in ("1", "ON", "YES", "TRUE")]
+    if offline:
+        raise LolaDataError(f"{source}: not in the local Hugging Face cache ({constants.HF_HUB_CACHE}) and "
+                            f"{offline[0]}=1 forbids downloading it; {fix}")
+    if any(os.environ.get(v) for v in ("HTTPS_PROXY", "https_proxy", "ALL_PROXY", "all_proxy")):
+        return  # the hub is reached through a proxy: a direct probe would say nothing
+    endpoint = urlsplit(constants.ENDPOINT)
+    host, port = endpoint.hostname, endpoint.port or (443 if endpoint.scheme == "https" else 80)
+    try:
+        socket.create_connection((host, port), timeout=3).close()
+    except OSError as exc:
+        raise LolaDataError(f"{source}: not in the local Hugging Face cache, and {host}:{port} cannot be reached "
+                            f"({exc.strerror or exc}); {fix}; offline, set HF_HUB_OFFLINE=1") from None
+
+
 def load_pretrained(source: str):
     """(Qwen2_5_VLModel in fp32, tokenizer, image processor) through exactly the hub code path."""
     from transformers import AutoImageProcessor, AutoTokenizer, Qwen2_5_VLForConditionalGeneration
     from transformers.utils import logging
 
+    check_reachable(source)
     _register_attention()
     logging.disable_progress_bar()
     try:
