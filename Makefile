@@ -1,4 +1,4 @@
-# Two commands do all set-up on a fresh machine: `make demo` and `make test`.
+# Two commands do all set-up on a fresh machine: `make demo` and `make test` (`make venv`: the environment alone).
 # `make compat` proves compatibility with the real LeRobot 0.6.1 (Python 3.12 venv, built once).
 
 PYTHON ?= python3.11
@@ -10,7 +10,7 @@ LEROBOT_VENV := .venv-lerobot
 LEROBOT_STAMP := $(LEROBOT_VENV)/.installed
 PYTHON312 ?= $(shell pyenv root 2>/dev/null)/versions/3.12.1/bin/python
 
-.PHONY: demo test compat bench clean
+.PHONY: venv demo test compat bench clean
 
 # Stale when pyproject.toml changes: the venv is rebuilt from scratch.
 $(STAMP): pyproject.toml
@@ -27,6 +27,9 @@ $(LEROBOT_STAMP):
 	$(PYTHON312) -m venv $(LEROBOT_VENV)
 	$(LEROBOT_VENV)/bin/python -m pip install -q "lerobot[dataset]==0.6.1"
 	touch $(LEROBOT_STAMP)
+
+# Only the environment (.venv with the project installed editable, the test, ray and qwen extras).
+venv: $(STAMP)
 
 demo: $(STAMP)
 	$(VENV)/bin/lola-data demo --out build/demo

@@ -38,6 +38,12 @@ def _recipe() -> list[str]:
     return [line.split("#")[0].strip() for line in block.splitlines() if line.split("#")[0].strip()]
 
 
+def _what_you_see() -> list[str]:
+    """The lines of the README's "What you should see" block after the recipe."""
+    shown = README.split("What you should see", 1)[1]
+    return [line for line in re.search(r"```text\n(.*?)^```", shown, flags=re.M | re.S).group(1).splitlines() if line]
+
+
 def test_the_recipe_runs_on_the_bridge_sample_to_a_trained_checkpoint(tmp_path, monkeypatch, capsys):
     env = {"TFDS": str(FIXTURES / "rlds"), "SPEC": str(ROOT / "mixtures" / "pretrain.yaml")}
     monkeypatch.chdir(tmp_path)
@@ -51,7 +57,11 @@ def test_the_recipe_runs_on_the_bridge_sample_to_a_trained_checkpoint(tmp_path, 
         assert argv[0] == "lola-data", line
         rc = main(argv[1:])
         assert rc == 0, (line, capsys.readouterr().err)
-    out = capsys.readouterr().out
+    captured = capsys.readouterr()
+    out = captured.out
+    for line in _what_you_see():  # the README's picture of the run is the run's, line by line
+        pattern = ".*?".join(re.escape(part) for part in line.split("…"))
+        assert re.search(pattern, captured.out + captured.err), line
     assert "ok  bridge_dataset: 25 episodes, 225 frames" in out
     assert re.search(r"bridge_dataset\s+13\.3\s+100\.000%\s+64\s+100\.000%", out)
     assert "trained to step 10: loss" in out
@@ -77,3 +87,16 @@ def test_the_recipe_runs_on_the_bridge_sample_to_a_trained_checkpoint(tmp_path, 
 @pytest.mark.parametrize("path", sorted(set(re.findall(r"\]\(([^)#]+)", README))))
 def test_readme_links_stay_inside_the_repository(path):
     assert not path.startswith(("http", "/", "..")) and (ROOT / path).exists(), path
+
+
+def test_make_venv_builds_the_environment_and_runs_nothing_else():
+    import shutil
+    import subprocess
+
+    if shutil.which("make") is None:
+        pytest.skip("no make on this machine")
+    assert "`make venv`" in README
+    dry = subprocess.run(["make", "-n", "-B", "venv"], cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert dry.returncode == 0, dry.stderr
+    assert "-m venv .venv" in dry.stdout and 'pip install -q -e ".[' in dry.stdout, dry.stdout
+    assert "pytest" not in dry.stdout and "lola-data" not in dry.stdout

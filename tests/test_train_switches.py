@@ -46,9 +46,9 @@ def test_init_from_loads_the_weights_but_not_the_run_state(data, tmp_path):
     # pretrained model's loss on that batch, not a fresh model's
     model = LoLA(tiny().model)
     model.load_state_dict(pre["model"])
-    plan = StreamPlan(store, spec, 8, seed=0)  # the trainer's stream
+    plan = StreamPlan(store, spec, 8)  # the trainer's stream, on the spec's seed
     batch = plan.assembler.batch(plan.schedule.rows(0))
-    noise, t = draw_noise(batch["global_index"], 0, 0, HORIZON, ACTION_DIM)
+    noise, t = draw_noise(batch["global_index"], plan.seed, 0, HORIZON, ACTION_DIM)
     with torch.no_grad():
         err, n = model(batch, noise, t)
     assert tuned.losses[0] == pytest.approx(float(err / n), rel=1e-5)
