@@ -10,10 +10,10 @@ import traceback
 from pathlib import Path
 
 from lola_data import __version__
-from lola_data.cli_args import (DefaultsHelpFormatter, OneLineParser, add_store, check_names, comma_list,
-                                deprecated_alias, did_you_mean, existing_dir, existing_file, int_in, nonneg_int,
-                                output_dir, output_file, positive_float, positive_int, required_options,
-                                store_datasets, the_store)
+from lola_data.cli_args import (DefaultsHelpFormatter, OneLineParser, add_store, deprecated_alias, did_you_mean,
+                                existing_dir, existing_file, nonneg_int, output_dir, output_file, positive_float,
+                                positive_int, required_options, store_datasets, the_store)
+from lola_data.cli_cache import add_cache
 from lola_data.cli_convert import add_convert
 from lola_data.cli_edit import add_edit, add_export
 from lola_data.errors import LolaDataError, UsageError
@@ -113,10 +113,10 @@ def _train(args: argparse.Namespace) -> None:
     model = replace(cfg.model, vlm=vlm, salr=cfg.model.salr and not args.no_salr,
                     history=cfg.model.history and not args.no_history, use_state=cfg.model.use_state and not args.no_state,
                     freeze_vlm=cfg.model.freeze_vlm or args.freeze_vlm)
+    workers_from = "--workers" if args.workers is not None else f"config {args.config}'s num_workers"
     cfg = replace(cfg, model=model, steps=_given(args.steps, cfg.steps),
                   global_batch=_given(args.batch_size, cfg.global_batch), seed=_given(args.seed, cfg.seed),
-                  num_workers=_workers(_given(args.workers, cfg.num_workers),
-                                       "--workers" if args.workers is not None else f"config {args.config}'s num_workers"),
+                  num_workers=_workers(_given(args.workers, cfg.num_workers), workers_from),
                   strategy=_given(args.strategy, cfg.strategy))
     if args.params or args.plan:
         _train_report(args, cfg)
@@ -128,9 +128,8 @@ def _train(args: argparse.Namespace) -> None:
         from lola_data.train.vlm_qwen import check_reachable
 
         check_reachable(vlm.pretrained)
-    from lola_data.train.trainer import train
-
     from lola_data.mixture.spec import load_spec
+    from lola_data.train.trainer import train
 
     source = "--batch-size" if args.batch_size is not None else f"config {args.config}"
     seed = (f"seed {cfg.seed} ({'--seed' if args.seed is not None else f'config {args.config}'})"
@@ -273,78 +272,6 @@ def _add_mix(sub) -> None:
     s.set_defaults(func=_mix)
 
 
-def _cache_build(args: argparse.Namespace) -> None:
-    import time
-
-    from lola_data.cache import CacheOptions, build_store_cache
-    from lola_data.cache.layout import MANIFEST, cache_dir
-    from lola_data.store.reader import Store
-
-    store = the_store(args)
-    names = store_datasets(store)
-    datasets = _store_names(args.datasets, names) if args.datasets else None
-    check_names("dataset", datasets or (), names, str(store))
-    if args.history_cameras:
-        cameras = {f.key.removeprefix("observation.images.") for n in (datasets or names)
-                   for f in Store(store).open(n).features.user if f.is_visual}
-        check_names("camera", args.history_cameras, cameras, "--history-cameras")
-    opt = CacheOptions(image_size=args.image_size, image_format=args.image_format, history_size=args.history_size,
-                       history_format=args.history_format, resize=args.resize, jpeg_quality=args.jpeg_quality,
-                       history_cameras=tuple(args.history_cameras) if args.history_cameras else None)
-
-    def manifest_id(name: str) -> tuple[int, int] | None:  # a build writes a new manifest; a fresh cache keeps its own
-        path = cache_dir(store / name) / MANIFEST
-        return (path.stat().st_ino, path.stat().st_mtime_ns) if path.exists() else None
-
-    before = {n: manifest_id(n) for n in (datasets or names)}
-    for name, m in build_store_cache(store, datasets, opt, force=args.force).items():
-        total = sum(m["bytes"].values())
-        summary = f"{m['frames']} frames, {len(m['cameras'])} cameras, {total / 2**20:.1f} MiB"
-        if before[name] is not None and before[name] == manifest_id(name):
-            built = time.strftime("%Y-%m-%d %H:%M", time.localtime(before[name][1] / 1e9))
-            print(f"ok  {name}: cache already fresh, nothing to do ({summary}, built {built}; --force rebuilds it)")
-        else:
-            print(f"ok  {name}: {summary} ({m['build_seconds']}s), resize {opt.resize}")
-        for key, n in m["non_finite"].items():
-            if n:
-                print(f"lola-data: warning: {name}: {n} NaN/inf values in {key}; the stream masks them "
-                      "(fill audit; `mix --strict` refuses them)", file=sys.stderr)
-
-
-def _store_names(requested: list[str], names: list[str]) -> list[str]:
-    """Dataset names as `convert` takes them: a store name, or an OXE registry alias of one
-    (`bridge` for bridge_dataset). Names that match neither are left for check_names to refuse."""
-    from converters.oxe.registry import Registry
-
-    registry = Registry()
-    out = []
-    for n in requested:
-        recipe = None if n in names else registry.resolve(n)
-        out.append(recipe.name if recipe is not None and recipe.name in names else n)
-    return out
-
-
-def _add_cache(sub) -> None:
-    s = _group(sub, "cache", "the sampling cache in each dataset's lola/ sidecar").add_parser(
-        "build", help="build (or refresh when stale) the sampling cache",
-        description="Build (or refresh when stale) each dataset's sampling cache in <dataset>/lola/cache.")
-    add_store(s)
-    s.add_argument("--datasets", type=comma_list, metavar="A,B", help="comma-separated dataset names (default: all)")
-    s.add_argument("--resize", default="stretch", choices=["stretch", "pad", "crop"],
-                   help="how frames of another aspect ratio become square")
-    s.add_argument("--image-size", type=int_in(16, 1024), default=224, metavar="PX",
-                   help="side of the current-view rendition, 16..1024")
-    s.add_argument("--history-size", type=int_in(16, 1024), default=112, metavar="PX",
-                   help="side of the history rendition, 16..1024")
-    s.add_argument("--image-format", default="jpeg", choices=["jpeg", "raw"], help="storage of the current views")
-    s.add_argument("--history-format", default="raw", choices=["jpeg", "raw"], help="storage of the history frames")
-    s.add_argument("--history-cameras", type=comma_list, metavar="CAM,CAM",
-                   help="comma-separated cameras that get a history rendition (default: all)")
-    s.add_argument("--jpeg-quality", type=int_in(1, 100), default=90, metavar="Q", help="JPEG quality, 1..100")
-    s.add_argument("--force", action="store_true", help="rebuild even when the cache is fresh")
-    s.set_defaults(func=_cache_build)
-
-
 def _bench(args: argparse.Namespace) -> None:
     from lola_data.stream.bench import BenchOptions, run_bench
 
@@ -391,7 +318,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_mix(sub)
     add_export(sub)
     add_edit(sub)
-    _add_cache(sub)
+    add_cache(sub)
     _add_bench(sub)
 
     _add_train(sub)

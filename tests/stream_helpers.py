@@ -72,3 +72,13 @@ def two_dataset_store(root: Path) -> Path:
     write_indexed(store, "duo", [8, 25], ("primary", "wrist"), fps=5)
     build_store_cache(store, progress=False)
     return store
+
+
+def arm_store(root: Path) -> tuple[Path, Path]:
+    """`arm` (cameras primary and wrist, episodes of 12 and 9 frames) with its cache, and `arm.yaml`,
+    a spec sampling it on both cameras: the small store the command-line tests run against."""
+    store = root / "store"
+    write_indexed(store, "arm", [12, 9], ("primary", "wrist"))
+    build_store_cache(store, progress=False)
+    (root / "arm.yaml").write_text(spec_text([{"name": "arm", "weight": 1}], views=["primary", "wrist"]))
+    return store, root / "arm.yaml"

@@ -12,10 +12,9 @@ from pathlib import Path
 
 import pytest
 
-from lola_data.cache import build_store_cache
 from lola_data.cli import main
 from shared_fixtures import FIXTURES
-from stream_helpers import spec_text, write_indexed
+from stream_helpers import arm_store, spec_text, write_indexed
 
 BRIDGE = FIXTURES / "rlds" / "bridge_dataset"
 MIX = "mix --spec {spec} --store {store} --index-only --samples 24"
@@ -24,10 +23,7 @@ MIX = "mix --spec {spec} --store {store} --index-only --samples 24"
 @pytest.fixture(scope="module")
 def paths(tmp_path_factory) -> dict[str, str]:
     root = tmp_path_factory.mktemp("answers")
-    store = root / "store"
-    write_indexed(store, "arm", [12, 9], ("primary", "wrist"))
-    build_store_cache(store, progress=False)
-    (root / "arm.yaml").write_text(spec_text([{"name": "arm", "weight": 1}], views=["primary", "wrist"]))
+    store, _ = arm_store(root)
     (root / "light.yaml").write_text(spec_text([{"name": "arm", "weight": 1}], views=["primary", "wrist"],
                                                history={"frames": 2, "spacing_s": 0.1}))  # cheap to train on
     (root / "amr.yaml").write_text(spec_text([{"name": "amr", "weight": 1}], views=["primary", "wrist"]))

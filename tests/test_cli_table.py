@@ -14,7 +14,7 @@ import pytest
 from lola_data.cache import build_store_cache
 from lola_data.cli import UNEXPECTED_EXIT, main
 from shared_fixtures import FIXTURES
-from stream_helpers import spec_text, write_indexed
+from stream_helpers import arm_store, write_indexed
 
 BRIDGE = FIXTURES / "rlds" / "bridge_dataset"
 PROGRESS = re.compile(r"\d+/\d+ \[[^\]]*/s\]$")  # a tqdm bar line, closed before the error line
@@ -24,10 +24,7 @@ PRETRAIN = str(Path(__file__).parents[1] / "mixtures" / "pretrain.yaml")
 @pytest.fixture(scope="module")
 def paths(tmp_path_factory) -> dict[str, str]:
     root = tmp_path_factory.mktemp("table")
-    store = root / "store"
-    write_indexed(store, "arm", [12, 9], ("primary", "wrist"))
-    build_store_cache(store, progress=False)
-    (root / "arm.yaml").write_text(spec_text([{"name": "arm", "weight": 1}], views=["primary", "wrist"]))
+    store, _ = arm_store(root)
     (root / "afile.txt").write_text("not a folder\n")
     (root / "empty").mkdir()
     (root / "tiny.mcap").write_bytes(b"\x89MCA")  # shorter than the 8-byte magic

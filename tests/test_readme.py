@@ -76,7 +76,8 @@ def test_the_recipe_runs_on_the_bridge_sample_to_a_trained_checkpoint(tmp_path, 
     other = tmp_path / "other.yaml"
     other.write_text(Path(env["SPEC"]).read_text().replace("\nseed: 0", "\nseed: 1", 1))
     argv = [os.path.expandvars(a) for a in shlex.split(train)][1:]
-    for flag, value, problem in (("--spec", str(other), "the mixture spec's content differs"),
+    # another spec seed is another stream: train takes the spec's seed, as mix does
+    for flag, value, problem in (("--spec", str(other), "the seed differs (--seed or the spec's seed:) (saved 0, now 1)"),
                                  ("--batch-size", "4", "the global batch differs (--batch-size)")):
         changed = argv[:argv.index(flag) + 1] + [value] + argv[argv.index(flag) + 2:]
         assert main(changed) == 1
