@@ -289,3 +289,13 @@ def test_a_hub_checkpoint_that_cannot_be_had_is_one_line_naming_vlm_dir_and_the_
     err = [line for line in one_line(capsys.readouterr().err) if "warning:" not in line]
     assert len(err) == 1 and f"127.0.0.1:{no_hub} cannot be reached (Connection refused)" in err[0], err
     assert "pass --vlm DIR" in err[0] and "offline, set HF_HUB_OFFLINE=1" in err[0]
+
+
+def test_a_reader_that_leaves_early_is_not_reported_as_a_defect(paths):
+    import sys
+
+    proc = subprocess.Popen([sys.executable, "-m", "lola_data.cli", "inspect", "--store", paths["store"]],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc.stdout.close()  # `lola-data inspect STORE | true`: the pipe is gone before the table is written
+    err = proc.stderr.read()
+    assert proc.wait(timeout=120) == 141 and err == "", err  # 128 + SIGPIPE, as a shell tool; no "unexpected"
