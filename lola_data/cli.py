@@ -16,6 +16,7 @@ from lola_data.cli_args import (DefaultsHelpFormatter, OneLineParser, add_store,
 from lola_data.cli_cache import add_cache
 from lola_data.cli_convert import add_convert
 from lola_data.cli_edit import add_edit, add_export
+from lola_data.cli_view import add_view
 from lola_data.errors import LolaDataError, UsageError
 
 UNEXPECTED_EXIT = 70  # EX_SOFTWARE: an exception no check anticipated is a defect of lola-data
@@ -56,7 +57,7 @@ def _teleop_record(args: argparse.Namespace) -> None:
 
     source = open_input(args.input, args.profile)
     cfg = TeleopConfig(profile=source.profile, deadman=args.deadman)
-    rates = Rates(control=args.control_rate, record=args.record_rate)
+    rates = Rates(control=args.control_rate, record=args.record_rate, camera=args.record_rate)  # synchronized
     r = record(SimFranka(), source, args.out, args.instruction, seconds=args.seconds,
                subtasks=args.subtasks.split(";") if args.subtasks else None, cfg=cfg, rates=rates,
                realtime=args.realtime or args.input.startswith("gamepad"))  # a person drives in wall-clock time
@@ -86,7 +87,7 @@ def _add_teleop(sub) -> None:
     s.add_argument("--profile", default="sdl", choices=["sdl", "xpad"], help="joy layout of replayed input")
     s.add_argument("--deadman", help="hold this button to move, e.g. back (default: none, always live)")
     s.add_argument("--control-rate", type=positive_float, default=50.0, help="control loop Hz, at most 50")
-    s.add_argument("--record-rate", type=positive_float, default=20.0, help="proprio recording Hz")
+    s.add_argument("--record-rate", type=positive_float, default=20.0, help="proprio and camera recording Hz (synchronized)")
     s.add_argument("--realtime", action="store_true", help="pace the simulator in wall-clock time (timing as a "
                    "real robot would see it; always on with a gamepad)")
     s.set_defaults(func=_teleop_record)
@@ -244,10 +245,9 @@ def _mix(args: argparse.Namespace) -> None:
     opt = MixOptions(samples=args.samples, seed=args.seed, rank=args.rank, world_size=args.world_size,
                      start_step=args.start_step, batch_size=args.batch_size, allow_missing=args.allow_missing,
                      index_only=args.index_only, strict=args.strict, workers=_workers(args.workers, "--workers"),
-                     report=args.report,
-                     dump_index=args.dump_index, preview=args.preview)
+                     report=args.report, dump_index=args.dump_index, preview=args.preview, html=args.html)
     run_mix(args.spec, args.store, opt)
-    for what, p in (("report", opt.report), ("index", opt.dump_index), ("preview", opt.preview)):
+    for what, p in (("report", opt.report), ("index", opt.dump_index), ("preview", opt.preview), ("html", opt.html)):
         if p:
             print(f"{what}: {p}")
 
@@ -266,6 +266,8 @@ def _add_mix(sub) -> None:
     s.add_argument("--preview", type=output_file, metavar="IMAGE",
                    help="write a picture, PNG or JPEG by its suffix: one row per dataset, then target vs realized "
                         "fractions")
+    s.add_argument("--html", type=output_file, metavar="HTML",
+                   help="write a self-contained browser report: targets vs realized, fill audit, filters, samples")
     s.add_argument("--index-only", action="store_true", help="schedule only; skip frame decoding and assembly")
     s.add_argument("--strict", action="store_true",
                    help="fail when a dataset leaves a view slot empty (unless the spec maps it to null) or has NaN/inf")
@@ -320,6 +322,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_edit(sub)
     add_cache(sub)
     _add_bench(sub)
+    add_view(sub)
 
     _add_train(sub)
     _add_teleop(sub)
@@ -330,7 +333,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("validate", help="check every invariant of every dataset in a store")
     add_store(s)
-    s.add_argument("--deep", action="store_true", help="decode every frame of the sampling cache (default: a spread)")
+    s.add_argument("--deep", action="store_true",
+                   help="read every source file and every byte of the sampling cache against their CRCs "
+                        "(default: sizes, times, headers and a spread of decoded frames)")
     s.set_defaults(func=_validate)
 
     s = sub.add_parser("demo", help="run the whole pipeline on generated data")

@@ -32,12 +32,17 @@ def _cache_build(args: argparse.Namespace) -> None:
         return (path.stat().st_ino, path.stat().st_mtime_ns) if path.exists() else None
 
     before = {n: manifest_id(n) for n in (datasets or names)}
-    for name, m in build_store_cache(store, datasets, opt, force=args.force).items():
+    for name, m in build_store_cache(store, datasets, opt, force=args.force, verify=args.verify).items():
         total = sum(m["bytes"].values())
         summary = f"{m['frames']} frames, {len(m['cameras'])} cameras, {total / 2**20:.1f} MiB"
-        if before[name] is not None and before[name] == manifest_id(name):
+        if m.get("repaired"):
+            print(f"ok  {name}: repaired episode {', '.join(map(str, m['repaired']))} in place "
+                  f"(every other piece verified by its CRC)")
+        elif before[name] is not None and before[name] == manifest_id(name):
             built = time.strftime("%Y-%m-%d %H:%M", time.localtime(before[name][1] / 1e9))
-            print(f"ok  {name}: cache already fresh, nothing to do ({summary}, built {built}; --force rebuilds it)")
+            checked = "every byte verified by its CRC" if args.verify else "--verify reads every byte"
+            print(f"ok  {name}: cache already fresh, nothing to do ({summary}, built {built}; {checked}; "
+                  f"--force rebuilds it)")
         else:
             print(f"ok  {name}: {summary} ({m['build_seconds']}s), resize {opt.resize}")
         for key, n in m["non_finite"].items():
@@ -79,4 +84,6 @@ def add_cache(sub) -> None:
                    help="comma-separated cameras that get a history rendition (default: all)")
     s.add_argument("--jpeg-quality", type=int_in(1, 100), default=90, metavar="Q", help="JPEG quality, 1..100")
     s.add_argument("--force", action="store_true", help="rebuild even when the cache is fresh")
+    s.add_argument("--verify", action="store_true",
+                   help="read every byte of a fresh cache against its CRCs and re-render only the damaged episodes")
     s.set_defaults(func=_cache_build)
