@@ -1,4 +1,4 @@
-# Two commands do all set-up on a fresh machine: `make demo` and `make test`.
+# Two commands do all set-up on a fresh machine: `make demo` and `make test` (`make venv`: the environment alone).
 # `make compat` proves compatibility with the real LeRobot 0.6.1 (Python 3.12 venv, built once).
 
 PYTHON ?= python3.11
@@ -13,10 +13,7 @@ PYTHON312 ?= $(shell pyenv root 2>/dev/null)/versions/3.12.1/bin/python
 DOCTOR_PEERS_VENV := .venv-doctor-peers
 DOCTOR_PEERS_STAMP := $(DOCTOR_PEERS_VENV)/.installed
 
-# torchcodec, LeRobot's default video backend, loads the system FFmpeg 5 shared libraries (Debian 12).
-FFMPEG_LIBS := libavutil57 libavcodec59 libavformat59 libavdevice59 libavfilter8 libswscale6 libswresample4
-
-.PHONY: demo test compat bench bench-doctor doctor-peers clean chromium torchcodec
+.PHONY: venv demo test compat bench bench-doctor doctor-peers clean chromium torchcodec
 
 # Stale when pyproject.toml changes: the venv is rebuilt from scratch.
 $(STAMP): pyproject.toml
@@ -34,14 +31,8 @@ $(LEROBOT_STAMP):
 	$(LEROBOT_VENV)/bin/python -m pip install -q "lerobot[dataset]==0.6.1"
 	touch $(LEROBOT_STAMP)
 
-# Installs the FFmpeg libraries when missing (root, or sudo), then checks that torchcodec loads,
-# so that the LeRobot peer runs with LeRobot's own default decoder instead of falling back to PyAV.
-torchcodec: $(LEROBOT_STAMP)
-	@dpkg -s $(FFMPEG_LIBS) >/dev/null 2>&1 || { \
-	  if [ "$$(id -u)" = 0 ]; then SUDO=; else SUDO=sudo; fi; \
-	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -q --no-install-recommends $(FFMPEG_LIBS); }
-	@$(LEROBOT_VENV)/bin/python -c "import torchcodec; from torchcodec.decoders import VideoDecoder" \
-	  || { echo "torchcodec does not load in $(LEROBOT_VENV): LeRobot would fall back to PyAV" >&2; exit 1; }
+# Only the environment (.venv with the project installed editable, the test, ray and qwen extras).
+venv: $(STAMP)
 
 demo: $(STAMP)
 	$(VENV)/bin/lola-data demo --out build/demo

@@ -4,20 +4,21 @@ from __future__ import annotations
 
 import argparse
 import gc
+import os
 import sys
 import traceback
 from pathlib import Path
 
 from lola_data import __version__
-from lola_data.cli_args import (DefaultsHelpFormatter, OneLineParser, check_names, comma_list,
-                                deprecated_alias, did_you_mean, existing_dir, existing_file, int_in, nonneg_int,
-                                output_dir, output_file, positive_float, positive_int, required_options,
-                                store_datasets)
+from lola_data.cli_args import (DefaultsHelpFormatter, OneLineParser, add_store, deprecated_alias, did_you_mean,
+                                existing_dir, existing_file, nonneg_int, output_dir, output_file, positive_float,
+                                positive_int, required_options, store_datasets, the_store)
+from lola_data.cli_cache import add_cache
 from lola_data.cli_convert import add_convert
 from lola_data.cli_doctor import add_doctor
 from lola_data.cli_edit import add_edit, add_export
 from lola_data.cli_view import add_view
-from lola_data.errors import LolaDataError
+from lola_data.errors import LolaDataError, UsageError
 
 UNEXPECTED_EXIT = 70  # EX_SOFTWARE: an exception no check anticipated is a defect of lola-data
 
@@ -25,15 +26,17 @@ UNEXPECTED_EXIT = 70  # EX_SOFTWARE: an exception no check anticipated is a defe
 def _inspect(args: argparse.Namespace) -> None:
     from lola_data.store.summary import render
 
-    store_datasets(args.store)
-    print(render(args.store))
+    store = the_store(args)
+    store_datasets(store)
+    print(render(store))
 
 
 def _validate(args: argparse.Namespace) -> None:
     from lola_data.store.validate import validate_store
 
-    store_datasets(args.store)
-    for name, s in validate_store(args.store, deep=args.deep).items():
+    store = the_store(args)
+    store_datasets(store)
+    for name, s in validate_store(store, deep=args.deep).items():
         print(f"ok  {name}: {s['episodes']} episodes, {s['frames']} frames, {s['tasks']} tasks, cache {s['cache']}")
 
 
@@ -98,6 +101,9 @@ def _train(args: argparse.Namespace) -> None:
 
     known = [p.stem for p in CONFIGS.glob("*.yaml")]
     if args.config not in known and not Path(args.config).is_file():
+        if Path(args.config).suffix in (".yaml", ".yml") or "/" in args.config:  # meant as a path
+            raise UsageError(f"--config: {args.config}: no such file (a config is {', '.join(sorted(known))} "
+                             f"or the path of a YAML file)")
         raise LolaDataError(f"--config: no training config {args.config!r}{did_you_mean(args.config, known)}; "
                             f"or pass a YAML path")
     cfg = load_config(args.config)
@@ -109,20 +115,29 @@ def _train(args: argparse.Namespace) -> None:
     model = replace(cfg.model, vlm=vlm, salr=cfg.model.salr and not args.no_salr,
                     history=cfg.model.history and not args.no_history, use_state=cfg.model.use_state and not args.no_state,
                     freeze_vlm=cfg.model.freeze_vlm or args.freeze_vlm)
+    workers_from = "--workers" if args.workers is not None else f"config {args.config}'s num_workers"
     cfg = replace(cfg, model=model, steps=_given(args.steps, cfg.steps),
                   global_batch=_given(args.batch_size, cfg.global_batch), seed=_given(args.seed, cfg.seed),
-                  num_workers=_given(args.workers, cfg.num_workers), strategy=_given(args.strategy, cfg.strategy))
+                  num_workers=_workers(_given(args.workers, cfg.num_workers), workers_from),
+                  strategy=_given(args.strategy, cfg.strategy))
     if args.params or args.plan:
         _train_report(args, cfg)
         return
     missing = [f"--{k}" for k in ("store", "spec", "out") if getattr(args, k) is None]
     if missing:
         raise LolaDataError(f"train needs {', '.join(missing)} (or --params / --plan for the reports alone)")
+    if vlm.kind == "qwen2_5_vl" and vlm.pretrained:  # before the store is opened, not minutes into the run
+        from lola_data.train.vlm_qwen import check_reachable
+
+        check_reachable(vlm.pretrained)
+    from lola_data.mixture.spec import load_spec
     from lola_data.train.trainer import train
 
     source = "--batch-size" if args.batch_size is not None else f"config {args.config}"
+    seed = (f"seed {cfg.seed} ({'--seed' if args.seed is not None else f'config {args.config}'})"
+            if cfg.seed is not None else f"seed {load_spec(args.spec).seed} (the spec's, as mix takes it)")
     print(f"train: config {args.config}, {cfg.steps} steps, global batch {cfg.global_batch} ({source}), "
-          f"seed {cfg.seed}, {cfg.num_workers} DataLoader workers -> {args.out}")
+          f"{seed}, {cfg.num_workers} DataLoader workers -> {args.out}")
     result = train(cfg, args.store, args.spec, args.out, resume=not args.fresh, overfit=args.overfit,
                    allow_missing=args.allow_missing, init=args.init_from)
     if result.dataset_counts:  # batches this run trained on (a finished run resumed trains none)
@@ -131,7 +146,21 @@ def _train(args: argparse.Namespace) -> None:
               f"curve: {result.out / 'loss.png'}")
     else:
         print(f"nothing to train: {result.out / 'checkpoint.pt'} is already at step {result.steps} "
-              f"(raise --steps to continue, or pass --fresh to start over)")
+              f"(a longer run is another learning-rate schedule: --fresh --steps N starts one over; "
+              f"--init-from {result.out} --out NEW_RUN trains a new run from these weights)")
+
+
+def _workers(requested: int | None, flag: str) -> int | None:
+    """Worker processes capped at the usable cores, with one line saying so: more only queue for
+    the same cores (64 on 2 cores ran 25x slower), and the samples are the same for any count."""
+    from lola_data.stream.loader import usable_cores
+
+    cores = usable_cores()
+    if requested is None or requested <= cores:
+        return requested
+    print(f"lola-data: warning: {flag} {requested} is more than the {cores} CPU cores this process may use; "
+          f"running {cores} (the samples are the same for any worker count)", file=sys.stderr)
+    return cores
 
 
 def _given(value, default):
@@ -148,7 +177,8 @@ def _data_flags(s: argparse.ArgumentParser, defaults_from: str, workers_default:
                        + ("" if required else "; required unless --params"))
     s.add_argument("--batch-size", type=positive_int, metavar="B",
                    help=f"the global batch, summed over ranks (default: the {defaults_from}'s)")
-    s.add_argument("--seed", type=nonneg_int, help=f"the stream's seed (default: the {defaults_from}'s)")
+    s.add_argument("--seed", type=nonneg_int, help="the stream's seed, and train's for weights and noise "
+                   "(default: the spec's, in mix and train alike)")
     s.add_argument("--workers", type=nonneg_int, metavar="N",
                    help=f"DataLoader worker processes that assemble samples (default: {workers_default})")
     s.add_argument("--allow-missing", action="store_true",
@@ -205,7 +235,7 @@ def _add_train(sub) -> None:
     s.add_argument("--gpus", type=positive_int, default=32, help="--plan: GPUs in the run")
     s.add_argument("--gpus-per-node", type=positive_int, default=8, help="--plan: GPUs per node (the shard group)")
     s.add_argument("--gpu-memory", default="40GiB", help="--plan: memory per GPU")
-    s.set_defaults(func=_train)
+    s.set_defaults(func=_train, resumes=True)  # from its last checkpoint
 
 
 def _mix(args: argparse.Namespace) -> None:
@@ -215,8 +245,8 @@ def _mix(args: argparse.Namespace) -> None:
         raise LolaDataError(f"--rank {args.rank} is not below --world-size {args.world_size} (ranks count from 0)")
     opt = MixOptions(samples=args.samples, seed=args.seed, rank=args.rank, world_size=args.world_size,
                      start_step=args.start_step, batch_size=args.batch_size, allow_missing=args.allow_missing,
-                     index_only=args.index_only, strict=args.strict, workers=args.workers, report=args.report,
-                     dump_index=args.dump_index, preview=args.preview, html=args.html)
+                     index_only=args.index_only, strict=args.strict, workers=_workers(args.workers, "--workers"),
+                     report=args.report, dump_index=args.dump_index, preview=args.preview, html=args.html)
     run_mix(args.spec, args.store, opt)
     for what, p in (("report", opt.report), ("index", opt.dump_index), ("preview", opt.preview), ("html", opt.html)):
         if p:
@@ -234,64 +264,15 @@ def _add_mix(sub) -> None:
     s.add_argument("--start-step", type=nonneg_int, default=0, help="first global batch (resume point)")
     s.add_argument("--report", type=output_file, metavar="JSON", help="write the JSON report here")
     s.add_argument("--dump-index", type=output_file, metavar="PARQUET", help="write one parquet row per sample here")
-    s.add_argument("--preview", type=output_file, metavar="PNG",
-                   help="write a PNG: one row per dataset and target vs realized fractions")
+    s.add_argument("--preview", type=output_file, metavar="IMAGE",
+                   help="write a picture, PNG or JPEG by its suffix: one row per dataset, then target vs realized "
+                        "fractions")
     s.add_argument("--html", type=output_file, metavar="HTML",
                    help="write a self-contained browser report: targets vs realized, fill audit, filters, samples")
     s.add_argument("--index-only", action="store_true", help="schedule only; skip frame decoding and assembly")
     s.add_argument("--strict", action="store_true",
                    help="fail when a dataset leaves a view slot empty (unless the spec maps it to null) or has NaN/inf")
     s.set_defaults(func=_mix)
-
-
-def _cache_build(args: argparse.Namespace) -> None:
-    from lola_data.cache import CacheOptions, build_store_cache
-    from lola_data.store.reader import Store
-
-    names = store_datasets(args.store)
-    check_names("dataset", args.datasets or (), names, str(args.store))
-    if args.history_cameras:
-        store = Store(args.store)
-        cameras = {f.key.removeprefix("observation.images.") for n in (args.datasets or names)
-                   for f in store.open(n).features.user if f.is_visual}
-        check_names("camera", args.history_cameras, cameras, "--history-cameras")
-    opt = CacheOptions(image_size=args.image_size, image_format=args.image_format, history_size=args.history_size,
-                       history_format=args.history_format, resize=args.resize, jpeg_quality=args.jpeg_quality,
-                       history_cameras=tuple(args.history_cameras) if args.history_cameras else None)
-    for name, m in build_store_cache(args.store, args.datasets, opt, force=args.force, verify=args.verify).items():
-        total = sum(m["bytes"].values())
-        print(f"ok  {name}: {m['frames']} frames, {len(m['cameras'])} cameras, {total / 2**20:.1f} MiB "
-              f"({m['build_seconds']}s), resize {opt.resize}")
-        if m.get("repaired"):
-            print(f"ok  {name}: repaired episode {', '.join(map(str, m['repaired']))} in place "
-                  f"(every other piece verified by its CRC)")
-        for key, n in m["non_finite"].items():
-            if n:
-                print(f"lola-data: warning: {name}: {n} NaN/inf values in {key}; the stream masks them "
-                      "(fill audit; `mix --strict` refuses them)", file=sys.stderr)
-
-
-def _add_cache(sub) -> None:
-    s = _group(sub, "cache", "the sampling cache in each dataset's lola/ sidecar").add_parser(
-        "build", help="build (or refresh when stale) the sampling cache",
-        description="Build (or refresh when stale) each dataset's sampling cache in <dataset>/lola/cache.")
-    s.add_argument("store", metavar="STORE", type=existing_dir, help="the store (a folder of datasets)")
-    s.add_argument("--datasets", type=comma_list, metavar="A,B", help="comma-separated dataset names (default: all)")
-    s.add_argument("--resize", default="stretch", choices=["stretch", "pad", "crop"],
-                   help="how frames of another aspect ratio become square")
-    s.add_argument("--image-size", type=int_in(16, 1024), default=224, metavar="PX",
-                   help="side of the current-view rendition, 16..1024")
-    s.add_argument("--history-size", type=int_in(16, 1024), default=112, metavar="PX",
-                   help="side of the history rendition, 16..1024")
-    s.add_argument("--image-format", default="jpeg", choices=["jpeg", "raw"], help="storage of the current views")
-    s.add_argument("--history-format", default="raw", choices=["jpeg", "raw"], help="storage of the history frames")
-    s.add_argument("--history-cameras", type=comma_list, metavar="CAM,CAM",
-                   help="comma-separated cameras that get a history rendition (default: all)")
-    s.add_argument("--jpeg-quality", type=int_in(1, 100), default=90, metavar="Q", help="JPEG quality, 1..100")
-    s.add_argument("--force", action="store_true", help="rebuild even when the cache is fresh")
-    s.add_argument("--verify", action="store_true",
-                   help="read every byte of a fresh cache against its CRCs and re-render only the damaged episodes")
-    s.set_defaults(func=_cache_build)
 
 
 def _bench(args: argparse.Namespace) -> None:
@@ -341,7 +322,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_export(sub)
     add_edit(sub)
     add_doctor(sub)
-    _add_cache(sub)
+    add_cache(sub)
     _add_bench(sub)
     add_view(sub)
 
@@ -349,11 +330,11 @@ def build_parser() -> argparse.ArgumentParser:
     _add_teleop(sub)
 
     s = sub.add_parser("inspect", help="a table of the datasets in a store")
-    s.add_argument("store", metavar="STORE", type=existing_dir, help="the store (a folder of datasets)")
+    add_store(s)
     s.set_defaults(func=_inspect)
 
     s = sub.add_parser("validate", help="check every invariant of every dataset in a store")
-    s.add_argument("store", metavar="STORE", type=existing_dir, help="the store (a folder of datasets)")
+    add_store(s)
     s.add_argument("--deep", action="store_true",
                    help="read every source file and every byte of the sampling cache against their CRCs "
                         "(default: sizes, times, headers and a spread of decoded frames)")
@@ -378,8 +359,12 @@ def main(argv: list[str] | None = None) -> int:
         if getattr(args, "debug", False):
             traceback.print_exc()
         return exc.exit_code
-    except KeyboardInterrupt:
-        print("lola-data: interrupted; re-run the same command to resume", file=sys.stderr)
+    except BrokenPipeError:  # the reader left (`inspect STORE | head`): not an error of this command
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # Python's exit flush would raise again
+        return 141  # 128 + SIGPIPE, as a shell tool killed by the signal
+    except KeyboardInterrupt:  # only a verb whose writes are atomic and resumable may promise a resume
+        resume = "; re-run the same command to resume" if getattr(args, "resumes", False) else ""
+        print(f"lola-data: interrupted{resume}", file=sys.stderr)
         return 130
     except Exception as exc:  # anything else is a defect: one line, the traceback on request
         if getattr(args, "debug", False):

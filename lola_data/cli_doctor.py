@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from lola_data.cli_args import check_names, comma_list, existing_dir, existing_file, output_dir, store_datasets
+from lola_data.cli_args import add_store, check_names, comma_list, existing_file, output_dir, store_datasets, the_store
 from lola_data.errors import LolaDataError
 
 SEVERITIES = ("info", "warning", "error")
@@ -20,15 +20,16 @@ def _doctor(args: argparse.Namespace) -> None:
     from lola_data.doctor import load_rules, run_doctor
     from lola_data.doctor.report import render, write_filters, write_report
 
-    names = store_datasets(args.store)
-    check_names("dataset", args.datasets or (), names, str(args.store))
+    store = the_store(args)
+    names = store_datasets(store)
+    check_names("dataset", args.datasets or (), names, str(store))
     spec = None
     if args.spec is not None:
         from lola_data.mixture.spec import load_spec
 
         spec = load_spec(args.spec)
     book = load_rules(args.rules)
-    report = run_doctor(args.store, book, datasets=args.datasets, spec=spec, with_images=not args.no_images)
+    report = run_doctor(store, book, datasets=args.datasets, spec=spec, with_images=not args.no_images)
     print(render(report))
     path = write_report(report, args.out)
     filters = write_filters(report, args.out, args.filter_severity)
@@ -39,7 +40,7 @@ def _doctor(args: argparse.Namespace) -> None:
         worst = SEVERITIES.index(args.fail_on)
         n = sum(1 for d in report["datasets"] for f in d.findings if f.rank >= worst)
         if n:
-            raise FindingsAtSeverity(f"{args.store}: {n} finding(s) at {args.fail_on} or worse (--fail-on {args.fail_on})")
+            raise FindingsAtSeverity(f"{store}: {n} finding(s) at {args.fail_on} or worse (--fail-on {args.fail_on})")
 
 
 def add_doctor(sub) -> None:
@@ -48,7 +49,7 @@ def add_doctor(sub) -> None:
                                    "gripper range, timestamps, cameras on the cache's small renditions, duplicates, "
                                    "instructions, LoLA's history and action window); write a JSON report and one "
                                    "`list` frame-filter file per dataset.")
-    s.add_argument("store", metavar="STORE", type=existing_dir, help="the store (a folder of datasets)")
+    add_store(s)
     s.add_argument("--datasets", type=comma_list, metavar="A,B", help="comma-separated dataset names (default: all)")
     s.add_argument("--rules", type=existing_file, metavar="YAML", help="threshold and severity overrides")
     s.add_argument("--spec", type=existing_file, metavar="SPEC",

@@ -91,6 +91,7 @@ def test_bad_records_fail_in_one_line_or_are_skipped_and_reported(tmp_path, caps
     report = json.loads(Path(out.split("report: ")[1].split()[0]).read_text())
     assert len(report["skipped"]) == 1 and expected in report["skipped"][0]["error"]
     assert report["skipped"][0]["record"] == 1 and report["skipped"][0]["shard"] == str(shard)
+    assert f"1 skipped ({later_lost} episodes lost)" in out and f"({later_lost} episodes lost: this record" in out
     validate_store(store)
     # shard 0 keeps record 0 (and record 2 when only record 1 was bad); shard 1 converts whole
     assert DatasetReader(store / NAME).num_episodes == 6 - later_lost
@@ -101,8 +102,11 @@ def test_a_folder_that_is_not_a_tfds_dataset(tmp_path, capsys):
     (tmp_path / "junk" / "1.0.0" / "dataset_info.json").write_text("{}")
     assert main(["convert", "oxe", str(tmp_path / "junk" / "1.0.0"), "--out", str(tmp_path / "s")]) == 1
     err = capsys.readouterr().err.strip()
-    assert "\n" not in err and "not a TFDS dataset folder" in err
-    assert main(["convert", "oxe", str(tmp_path), "--out", str(tmp_path / "s")]) == 1
+    assert "\n" not in err and "1.0.0: has dataset_info.json but no features.json" in err
+    assert main(["convert", "oxe", str(tmp_path), "--out", str(tmp_path / "s")]) == 1  # the data_dir above it
+    assert "junk/1.0.0: has dataset_info.json but no features.json" in capsys.readouterr().err
+    (tmp_path / "other").mkdir()
+    assert main(["convert", "oxe", str(tmp_path / "other"), "--out", str(tmp_path / "s")]) == 1
     assert "neither a TFDS data_dir" in capsys.readouterr().err
 
 

@@ -14,6 +14,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 from tqdm import tqdm
 
+from lola_data.errors import UsageError
 from lola_data.mixture.filters import render_filters
 from lola_data.mixture.schedule import Rows
 from lola_data.store.atomic import atomic_write, atomic_write_json
@@ -60,6 +61,12 @@ def _max_running_deviation(per_batch: list[np.ndarray], targets: np.ndarray) -> 
 
 def run_mix(spec: str | Path | StreamPlan, store: str | Path, opt: MixOptions) -> dict:
     """`spec` may be a plan already made from spec, store and `opt`'s data flags (`view --spec`)."""
+    if opt.preview:  # found before sampling, not after it
+        from lola_data.stream.preview import PREVIEW_FORMATS
+
+        if Path(opt.preview).suffix.lower() not in PREVIEW_FORMATS:
+            raise UsageError(f"--preview {opt.preview}: the suffix picks the format: "
+                             f"{', '.join(PREVIEW_FORMATS)}")
     plan = spec if isinstance(spec, StreamPlan) else StreamPlan(store, spec, opt.batch_size, opt.seed,
                                                                   opt.allow_missing)
     if plan.mixture.warning:
