@@ -71,7 +71,7 @@ def test_bridge_converts_with_real_instructions_actions_and_images(store):
 def test_rerun_resumes_without_rewriting(store, capsys):
     before = sorted(p.stat().st_mtime_ns for p in (store / "bridge_dataset").rglob("*.parquet"))
     assert main(["convert", "oxe", str(BRIDGE.parents[1]), "--out", str(store), "--datasets", "bridge_orig"]) == 0
-    assert "0 episodes" in capsys.readouterr().out
+    assert "already complete: the store holds every episode asked for (bridge_dataset: 25 episodes)" in capsys.readouterr().out
     assert sorted(p.stat().st_mtime_ns for p in (store / "bridge_dataset").rglob("*.parquet")) == before
 
 
