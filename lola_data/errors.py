@@ -53,3 +53,6 @@ class SpecError(LolaDataError):
         super().__init__(f"{where}: {field}: {problem}" if field else f"{where}: {problem}")
         self.path, self.line, self.field = path, line, field
 
+
+class WorkerDied(LolaDataError):
+    """A DataLoader worker process ended without finishing (killed, or out of memory)."""

@@ -1,9 +1,10 @@
 """Sample assembly: rows of the schedule -> one batch of LoLA samples (docs/contract.md).
 
-Each batch is one storage carved into its tensors (in shared memory inside a DataLoader worker,
-so handing it to the main process copies nothing), taken from a `BatchPool` when the caller has
-one (reused memory: no page faults per batch, see stream/buffers.py), and filled in place through
-numpy views: frames go straight from the cache into the batch. Every field of every row is
+Each batch is three storages carved into its tensors (images, history, the small rest; in shared
+memory inside a DataLoader worker, so handing it to the main process copies no pixels), taken
+from a `BatchPool` when the caller has one (reused memory: no page faults per batch, see
+stream/buffers.py), and filled in place through numpy views: frames go straight from the cache
+into the batch. Every field of every row is
 written, so a reused storage never shows an earlier batch's values.
 """
 
@@ -16,7 +17,7 @@ import torch
 
 from lola_data.mixture.schedule import Rows
 from lola_data.mixture.spec import SampleSpec
-from lola_data.stream.buffers import BatchPool, Layout, new_storage
+from lola_data.stream.buffers import BatchPool, Layout
 from lola_data.stream.source import DatasetSource
 
 
@@ -60,12 +61,12 @@ class Assembler:
         return Layout.of(shapes)
 
     def batch(self, rows: Rows, pool: BatchPool | None = None) -> dict:
-        """The batch of `rows`; in a storage from `pool` (slot under "buffer_slot") or a fresh one."""
+        """The batch of `rows`; in storages from `pool` (their slots under "buffer_slot") or fresh ones."""
         layout = self.layout(len(rows))
         if pool is None:
-            slot, out = -1, layout.carve(new_storage(layout.nbytes, shared=False))
+            slots, out = (), layout.fresh(shared=False)
         else:
-            slot, out = pool.take(layout)
+            slots, out = pool.take(layout)
         views = {k: t.numpy() for k, t in out.items()}
         out["instruction"], out["dataset"] = [], []
         for b in range(len(rows)):
@@ -75,7 +76,7 @@ class Assembler:
             out["dataset"].append(src.name)
         views["global_index"][:] = rows.global_index
         if pool is not None:
-            out["buffer_slot"] = slot
+            out["buffer_slot"] = slots
         return out
 
     def _fill(self, o: dict, b: int, src: DatasetSource, episode: int, t: int) -> str:

@@ -1,28 +1,40 @@
-"""Batch memory reused instead of allocated per batch.
+"""Batch memory reused instead of allocated per batch, and never reused while anyone holds it.
 
 A LoLA batch is tens of MB (64 samples: 60 MB of history frames). Allocated afresh, it sits
 above glibc's mmap threshold, so every batch is new pages that the kernel zero-fills on first
 touch: the stream then spends as long faulting pages as copying frames, and the cost grows with
-the batch. Here each batch lives in one storage carved into the batch's tensors; a pool keeps a
-bounded number of them and hands one out again once nobody references it any more.
+the batch. Here a batch lives in three storages: one for `images`, one for `history` (the pixels,
+over 99% of the bytes) and one carved into all the small tensors; a pool keeps a bounded number
+of each and hands one out again only once nobody references it any more.
 
 "Nobody references it" is read from the storage's reference count (every tensor, view or numpy
-array over the batch holds one), so a consumer never sees a batch overwritten while it still
-holds any part of it; when every pooled storage is in use the pool allocates a fresh one and
-counts the miss. Inside a DataLoader worker the storages are shared memory: the worker cannot
-see the main process's references, so the main process reports each batch it is done with
-through a small shared flag table (`ReturnTable`), and the worker reuses a storage only once
-its flag is clear.
+array over it holds one), so a consumer never sees a tensor overwritten while it still holds
+any part of it; when every pooled storage of a part is in use the pool allocates a fresh one
+and counts the miss. The rejected alternative, one storage per batch (one allocation, one file
+descriptor per hand-over), made a kept 512-byte `global_index` pin its whole 60 MB batch: a
+consumer that logged one tensor of every batch grew by a batch per step. With three storages,
+what a consumer keeps costs that part; the loader also hands out the small tensors as copies
+(stream/loader.py), so a kept index or mask costs its own bytes.
+
+Inside a DataLoader worker the storages are shared memory: the worker cannot see the main
+process's references, so the main process reports each storage it is done with through a
+small shared flag table (`ReturnTable`), and the worker reuses a storage only once its flag is
+clear. The shared memory is an anonymous `memfd`, never a named file: torch's own allocator
+creates `/dev/shm/torch_*` and removes the name only after reserving every page, so a worker
+killed in between (the kernel's OOM killer strikes exactly there) would leave the file and its
+memory behind until the next reboot. A memfd is freed by the kernel when its last user exits.
 """
 
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass
 
 import torch
 
 ALIGN = 64  # every tensor of a batch starts on a cache line
+OWN_STORAGE = ("images", "history")  # the pixel tensors: each in a storage of its own
 
 
 def use_count(storage: torch.UntypedStorage) -> int:
@@ -31,106 +43,143 @@ def use_count(storage: torch.UntypedStorage) -> int:
 
 
 def new_storage(nbytes: int, shared: bool) -> torch.UntypedStorage:
-    # Straight into shared memory: `share_memory_()` on a fresh tensor would allocate twice and copy.
-    return torch.UntypedStorage._new_shared(nbytes) if shared else torch.UntypedStorage(nbytes)
+    if not shared:
+        return torch.UntypedStorage(nbytes)
+    if not hasattr(os, "memfd_create"):  # not Linux: torch's named segment (see the module's doc)
+        return torch.UntypedStorage._new_shared(nbytes)
+    fd = os.memfd_create("lola-batch", os.MFD_CLOEXEC)
+    try:
+        os.ftruncate(fd, nbytes)
+        return torch.UntypedStorage._new_shared_fd_cpu(fd, nbytes)  # maps a duplicate of fd
+    finally:
+        os.close(fd)
 
 
 @dataclass(frozen=True)
 class Layout:
-    """Where each tensor of a batch sits in its one storage."""
+    """Which storage (part) each tensor of a batch sits in, and where."""
 
     shapes: dict  # key -> (shape, dtype)
-    offsets: dict  # key -> byte offset
-    nbytes: int
+    parts: tuple  # per storage, the keys it holds
+    offsets: dict  # key -> byte offset in its part's storage
+    sizes: tuple  # bytes per part
+
+    @property
+    def small(self) -> int | None:
+        """The part of the small tensors, which the loader hands out as copies (`copy_small`)."""
+        return next((p for p, keys in enumerate(self.parts) if keys[0] not in OWN_STORAGE), None)
 
     @staticmethod
-    def of(shapes: dict) -> "Layout":
-        offsets, at = {}, 0
-        for key, (shape, dtype) in shapes.items():
-            offsets[key] = at
-            size = math.prod(shape) * torch.empty(0, dtype=dtype).element_size()
-            at += -(-size // ALIGN) * ALIGN
-        return Layout(shapes, offsets, max(at, ALIGN))
+    def of(shapes: dict, own: tuple[str, ...] = OWN_STORAGE) -> "Layout":
+        rest = tuple(k for k in shapes if k not in own)
+        parts = tuple((k,) for k in shapes if k in own) + ((rest,) if rest else ())
+        offsets, sizes = {}, []
+        for keys in parts:
+            at = 0
+            for key in keys:
+                shape, dtype = shapes[key]
+                offsets[key] = at
+                at += -(-math.prod(shape) * _item(dtype) // ALIGN) * ALIGN
+            sizes.append(max(at, ALIGN))
+        return Layout(shapes, parts, offsets, tuple(sizes))
 
-    def carve(self, storage: torch.UntypedStorage) -> dict[str, torch.Tensor]:
+    def carve(self, storages: list[torch.UntypedStorage]) -> dict[str, torch.Tensor]:
         out = {}
-        for key, (shape, dtype) in self.shapes.items():
-            item = torch.empty(0, dtype=dtype).element_size()
-            out[key] = torch.empty(0, dtype=dtype).set_(storage, self.offsets[key] // item, shape)
+        for keys, storage in zip(self.parts, storages):
+            for key in keys:
+                shape, dtype = self.shapes[key]
+                out[key] = torch.empty(0, dtype=dtype).set_(storage, self.offsets[key] // _item(dtype), shape)
         return out
+
+    def fresh(self, shared: bool) -> dict[str, torch.Tensor]:
+        return self.carve([new_storage(n, shared) for n in self.sizes])
+
+
+def _item(dtype: torch.dtype) -> int:
+    return torch.empty(0, dtype=dtype).element_size()
 
 
 class ReturnTable:
-    """Shared flags [workers, slots]: 1 while a worker's pooled batch is out with the main process."""
+    """Shared flags [workers, parts, slots]: 1 while a worker's pooled storage is out with the main process."""
 
-    def __init__(self, workers: int, slots: int):
-        self.flags = torch.zeros((workers, slots), dtype=torch.int8).share_memory_()
+    def __init__(self, workers: int, parts: int, slots: int):
+        shape = (workers, parts, slots)
+        storage = new_storage(math.prod(shape), shared=True)  # zero-filled, as ftruncate'd memory is
+        self.flags = torch.empty(0, dtype=torch.int8).set_(storage, 0, shape)
 
     @property
     def slots(self) -> int:
-        return self.flags.shape[1]
+        return self.flags.shape[2]
 
 
 class BatchPool:
-    """Up to `capacity` batch storages of one layout, reused when free (see the module's doc).
+    """Up to `capacity` storages per part of one layout, reused when free (see the module's doc).
 
-    `take(layout)` returns (slot, tensors); slot is -1 for a fresh storage outside the pool.
-    In a worker, `returns` is this worker's row of the shared flag table.
+    `take(layout)` returns (slots, tensors): per part the pool slot, -1 for a fresh storage
+    outside the pool. In a worker, `returns` is this worker's [parts, slots] of the flag table.
     """
 
     def __init__(self, capacity: int, shared: bool = False, returns: torch.Tensor | None = None):
         self.capacity, self.shared, self.returns = capacity, shared, returns
         self.layout: Layout | None = None
-        self.storages: list[torch.UntypedStorage] = []
-        self.misses = 0
+        self.storages: list[list[torch.UntypedStorage]] = []  # per part
+        self.misses = 0  # storages allocated outside the pool because every pooled one was held
 
-    def _free(self, slot: int) -> bool:
-        if use_count(self.storages[slot]) != 1:  # the pool's own reference only
+    def _free(self, part: int, slot: int) -> bool:
+        if use_count(self.storages[part][slot]) != 1:  # the pool's own reference only
             return False
-        return self.returns is None or int(self.returns[slot]) == 0
+        return self.returns is None or int(self.returns[part, slot]) == 0
 
-    def take(self, layout: Layout) -> tuple[int, dict[str, torch.Tensor]]:
-        if layout != self.layout:  # another batch shape: the old storages are released
-            self.layout, self.storages = layout, []
-        slot = next((k for k in range(len(self.storages)) if self._free(k)), -1)
-        if slot < 0 and len(self.storages) < self.capacity:
-            self.storages.append(new_storage(layout.nbytes, self.shared))
-            slot = len(self.storages) - 1
+    def _take_part(self, part: int) -> tuple[int, torch.UntypedStorage]:
+        pooled = self.storages[part]
+        slot = next((k for k in range(len(pooled)) if self._free(part, k)), -1)
+        if slot < 0 and len(pooled) < self.capacity:
+            pooled.append(new_storage(self.layout.sizes[part], self.shared))
+            slot = len(pooled) - 1
         if slot < 0:
             self.misses += 1
-            return -1, layout.carve(new_storage(layout.nbytes, self.shared))
+            return -1, new_storage(self.layout.sizes[part], self.shared)
         if self.returns is not None:
-            self.returns[slot] = 1
-        return slot, layout.carve(self.storages[slot])
+            self.returns[part, slot] = 1
+        return slot, pooled[slot]
+
+    def take(self, layout: Layout) -> tuple[tuple[int, ...], dict[str, torch.Tensor]]:
+        if layout != self.layout:  # another batch shape: the old storages are released
+            self.layout, self.storages = layout, [[] for _ in layout.parts]
+        taken = [self._take_part(p) for p in range(len(layout.parts))]
+        return tuple(slot for slot, _ in taken), layout.carve([st for _, st in taken])
 
 
 class Returns:
-    """The main process's side of the flag table: which delivered worker batches are still held."""
+    """The main process's side of the flag table: which delivered worker storages are still held."""
 
     def __init__(self, table: ReturnTable):
         self.table = table
-        self.mapped: dict[tuple[int, int], list[torch.UntypedStorage]] = {}  # kept mapped: a resend maps nothing
-        self.out: set[tuple[int, int]] = set()
+        self.mapped: dict[tuple[int, int, int], torch.UntypedStorage] = {}  # kept mapped: a resend maps nothing
+        self.out: set[tuple[int, int, int]] = set()
 
-    def received(self, worker: int, slot: int, batch: dict | None) -> None:
-        """A batch from (worker, slot); None when it was copied already (pinned), so it is free at once."""
-        if slot < 0:
-            return
-        key = (worker, slot)
-        if batch is None:
-            self.table.flags[key] = 0
-            return
-        # One storage per batch when torch's receiving side maps it once; every distinct one otherwise,
-        # so a tensor the consumer still holds is never handed back with the rest.
-        storages = {}
-        for value in batch.values():
-            if isinstance(value, torch.Tensor):
-                st = value.untyped_storage()
-                storages.setdefault(st._cdata, st)
-        self.mapped[key] = list(storages.values())
-        self.out.add(key)
+    def received(self, worker: int, slots: tuple[int, ...], layout: Layout, batch: dict | None) -> None:
+        """A batch from `worker` in pool `slots` (per part), after `copy_small`; `batch` None when
+        all of it was copied (pinned), so every storage is free at once."""
+        for part, slot in enumerate(slots):
+            if slot < 0:
+                continue
+            key = (worker, part, slot)
+            if batch is None or part == layout.small:
+                self.table.flags[key] = 0
+                continue
+            self.mapped[key] = batch[layout.parts[part][0]].untyped_storage()
+            self.out.add(key)
 
     def collect(self) -> None:
-        for key in [k for k in self.out if all(use_count(st) == 1 for st in self.mapped[k])]:
+        for key in [k for k in self.out if use_count(self.mapped[k]) == 1]:
             self.table.flags[key] = 0
             self.out.discard(key)
+
+
+def copy_small(batch: dict, layout: Layout) -> None:
+    """Replace the small tensors of `batch` by copies of their own: under 1% of the bytes, and a
+    consumer that keeps one (a logged index, a mask) then keeps its own bytes, nothing pooled."""
+    if layout.small is not None:
+        for key in layout.parts[layout.small]:
+            batch[key] = batch[key].clone()

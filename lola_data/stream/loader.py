@@ -9,8 +9,10 @@ step plus what identifies the stream (seed, spec fingerprint, global batch); the
 delivered batches itself, so read-ahead never leaks into a checkpoint.
 
 Batches come from a bounded pool of reused storages (stream/buffers.py): in-process the pool
-sees when the consumer has dropped a batch; with workers the loader reports it back through a
-shared flag table before taking each next batch.
+sees when the consumer has dropped a tensor; with workers the loader reports it back through a
+shared flag table before taking each next batch. The small tensors reach the consumer as copies
+of their own, the pixels as the pooled storages themselves. A worker that dies is a one-line
+error naming it, not torch's traceback.
 """
 
 from __future__ import annotations
@@ -22,13 +24,13 @@ from typing import Iterator
 import torch
 from torch.utils.data import DataLoader, IterableDataset, get_worker_info
 
-from lola_data.errors import LolaDataError, rebuilt
+from lola_data.errors import LolaDataError, WorkerDied, rebuilt
 from lola_data.mixture.bind import BoundMixture, bind
 from lola_data.mixture.filters import filter_mixture
 from lola_data.mixture.schedule import Schedule
 from lola_data.mixture.spec import MixtureSpec, load_spec
 from lola_data.stream.assemble import Assembler
-from lola_data.stream.buffers import BatchPool, Returns, ReturnTable
+from lola_data.stream.buffers import BatchPool, Returns, ReturnTable, copy_small
 from lola_data.stream.source import DatasetSource
 
 
@@ -71,12 +73,12 @@ class StreamPlan:
         return d
 
 
-IN_PROCESS_BUFFERS = 3  # the batch the consumer holds, the one being built, one spare
+IN_PROCESS_BUFFERS = 3  # per part: the batch the consumer holds, the one being built, one spare
 WORKER_ERROR = "worker_error"  # the key of the one item a worker yields when it hits a LolaDataError
 
 
 def worker_slots(prefetch_factor: int) -> int:
-    """Pooled storages per worker: prefetch_factor batches queued, one held by the consumer, one
+    """Pooled storages per worker and part: prefetch_factor batches queued, one held by the consumer, one
     the loader has not yet seen dropped, one being built."""
     return prefetch_factor + 3
 
@@ -89,8 +91,8 @@ def pool_batches(workers: int, prefetch_factor: int = 2) -> int:
 class LolaStream(IterableDataset):
     """Yields this rank's device batch of steps start, start+1, ... (or `steps` of them).
 
-    Each batch carries "buffer_worker" and "buffer_slot": where its pooled storage came from
-    (slot -1: a fresh storage), which `LolaDataLoader` removes before the consumer sees it.
+    Each batch carries "buffer_worker" and "buffer_slot": where its pooled storages came from
+    (per part; slot -1: a fresh storage), which `LolaDataLoader` removes before the consumer sees it.
     """
 
     def __init__(self, plan: StreamPlan, rank: int = 0, world_size: int = 1, start_step: int = 0,
@@ -160,18 +162,22 @@ class LolaDataLoader:
     def __iter__(self) -> Iterator[dict]:
         remaining = None if self.end is None else max(0, self.end - self.step)
         self.plan.assembler  # open every cache here: a bad store fails in one line, not inside a worker
-        table = ReturnTable(self.num_workers, worker_slots(self.prefetch_factor)) if self.num_workers else None
+        layout = self.plan.assembler.layout(self.batch_size)
+        table = (ReturnTable(self.num_workers, len(layout.parts), worker_slots(self.prefetch_factor))
+                 if self.num_workers else None)
         returns = Returns(table) if table else None
         ds = LolaStream(self.plan, self.rank, self.world_size, self.step, remaining, table)
         extra = {"prefetch_factor": self.prefetch_factor} if self.num_workers else {}
         loader = DataLoader(ds, batch_size=None, num_workers=self.num_workers, pin_memory=self.pin_memory, **extra)
-        for batch in loader:
+        for batch in _surviving(loader):
             if WORKER_ERROR in batch:
                 raise rebuilt(*batch[WORKER_ERROR])
-            worker, slot = batch.pop("buffer_worker"), batch.pop("buffer_slot")
+            worker, slots = batch.pop("buffer_worker"), batch.pop("buffer_slot")
+            if not self.pin_memory:  # pinning copied everything already
+                copy_small(batch, layout)
             if returns:
                 returns.collect()
-                returns.received(worker, slot, None if self.pin_memory else batch)
+                returns.received(worker, slots, layout, None if self.pin_memory else batch)
             self.step += 1
             yield batch
             del batch
@@ -187,6 +193,25 @@ class LolaDataLoader:
                                     f"(saved {state.get(key)!r}, now {value!r}); resume with the same data flags, "
                                     f"or start over (train --fresh)")
         self.step = int(state["step"])
+
+
+def _surviving(loader: DataLoader) -> Iterator[dict]:
+    """The loader's batches; a worker's death (torch's RuntimeError, raised from the SIGCHLD
+    handler or the result queue) becomes one line. Its shared memory is anonymous, so the
+    kernel has freed it already (stream/buffers.py)."""
+    it = iter(loader)
+    while True:
+        try:
+            batch = next(it)
+        except StopIteration:
+            return
+        except RuntimeError as exc:
+            what = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+            if not what.startswith("DataLoader worker"):
+                raise
+            raise WorkerDied(f"{what.rstrip('. ')}; the kernel's out-of-memory killer ends a process this way "
+                             f"(see dmesg): re-run with fewer workers (--workers) or a smaller batch") from None
+        yield batch
 
 
 def make_dataloader(store: str | Path, spec: MixtureSpec | str | Path, global_batch_size: int | None = None, *,

@@ -39,8 +39,10 @@ class MixOptions:
 
 
 def _rows_of(batch: dict) -> Rows:
-    return Rows(batch["global_index"].numpy(), batch["dataset_index"].numpy(), batch["episode_index"].numpy(),
-                batch["frame_index"].numpy())
+    """Copies, never views: a view of a batch tensor keeps its storage alive, and the index dump
+    keeps the rows of every batch of the run."""
+    return Rows(*(np.array(batch[k].numpy()) for k in ("global_index", "dataset_index", "episode_index",
+                                                         "frame_index")))
 
 
 def _max_running_deviation(per_batch: list[np.ndarray], targets: np.ndarray) -> float | None:
