@@ -188,7 +188,10 @@ def test_a_worker_killed_mid_stream_is_one_line_and_leaves_no_shared_memory(plan
     assert "\n" not in message and str(victim) in message and "--workers" in message
     del it, held
     gc.collect()
-    assert not _shm_names(workers), f"left behind in /dev/shm: {_shm_names(workers)} (seen: {seen})"
+    left = _shm_names(workers)
+    for name in left:  # a failing run does not leak them
+        os.unlink(f"/dev/shm/{name}")
+    assert not left, f"left behind in /dev/shm: {left} (seen: {seen})"
     assert not seen  # no named segment existed at any instant
 
 

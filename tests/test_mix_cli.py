@@ -3,6 +3,11 @@
 from __future__ import annotations
 
 import json
+import os
+import signal
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import cv2
@@ -12,7 +17,8 @@ import pytest
 
 from lola_data.cache import build_store_cache
 from lola_data.cli import main
-from stream_helpers import write_indexed
+from memory_probe import tree, usage
+from stream_helpers import spec_text, write_indexed
 
 PRETRAIN = str(Path(__file__).parents[1] / "mixtures" / "pretrain.yaml")
 PRESENT = {"fractal20220817_data": ("fractal20220817_data", 14.3), "bridge_orig": ("bridge_dataset", 13.3),
@@ -109,6 +115,60 @@ def test_a_frame_damaged_mid_run_is_one_line_from_a_worker_too(tmp_path, capsys,
     assert main(["mix", "--spec", PRETRAIN, "--store", str(tmp_path / "s"), "--allow-missing", "--workers", workers,
                  "--batch-size", "30", "--samples", "120"]) == 1
     err = capsys.readouterr().err
-    assert "Traceback" not in err
+    assert "Traceback" not in err, err
     last = err.strip().splitlines()[-1]
     assert last.startswith("lola-data: error: ") and "primary.224.jpg: frame row 29 is damaged" in last
+
+
+def _small_spec(tmp_path: Path) -> Path:
+    spec = tmp_path / "small.yaml"  # batches of 12 short histories: a batch is 6 MB, not 140
+    spec.write_text(spec_text([{"name": n, "weight": w} for n, (_, w) in PRESENT.items()],
+                              views=["primary", "wrist"], history={"frames": 6, "spacing_s": 0.1}))
+    return spec
+
+
+def _mix_process(store: Path, spec: Path, *extra: str) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "lola_data.cli", "mix", "--spec", str(spec), "--store", str(store),
+                             "--batch-size", "12", "--workers", "2", *extra],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+
+
+def _peak_shared(proc: subprocess.Popen) -> int:
+    """The most shared memory the run's processes held at once, sampled until it ends."""
+    peak = 0
+    while proc.poll() is None:
+        peak = max(peak, usage(proc.pid)["shared"])
+        time.sleep(0.02)
+    return peak
+
+
+def test_dump_index_and_report_hold_no_more_memory_than_a_plain_run(store, tmp_path):
+    spec = _small_spec(tmp_path)
+    plain = _mix_process(store, spec, "--samples", "360")
+    plain_peak = _peak_shared(plain)
+    assert plain.returncode == 0, plain.stderr.read()
+    flagged = _mix_process(store, spec, "--samples", "360", "--dump-index", str(tmp_path / "i.parquet"),
+                           "--report", str(tmp_path / "r.json"))
+    flagged_peak = _peak_shared(flagged)
+    assert flagged.returncode == 0, flagged.stderr.read()
+    assert pq.read_table(tmp_path / "i.parquet").num_rows == 360
+    batch = 12 * (2 * 3 * 224 * 224 + 6 * 3 * 112 * 112)  # the contract's images + history bytes
+    # 30 batches: kept rows that pinned their batches would hold all of them
+    assert plain_peak > 0 and flagged_peak <= plain_peak + 2 * batch, (plain_peak, flagged_peak)
+
+
+def test_a_killed_worker_is_one_line_exit_1_and_leaves_no_shared_memory(store, tmp_path):
+    proc = _mix_process(store, _small_spec(tmp_path), "--samples", "100000")
+    deadline = time.monotonic() + 60
+    while len(workers := set(tree(proc.pid)) - {proc.pid}) < 2 and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert len(workers) >= 2, proc.stderr.read()
+    time.sleep(0.5)  # mid-stream
+    victim = min(workers)
+    os.kill(victim, signal.SIGKILL)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 1, err
+    assert "Traceback" not in err, err
+    last = err.strip().splitlines()[-1]
+    assert last.startswith("lola-data: error: DataLoader worker") and str(victim) in last and "--workers" in last
+    assert not [n for n in os.listdir("/dev/shm") if any(f"_{p}_" in n for p in workers | {proc.pid})]

@@ -24,7 +24,7 @@ from typing import Iterator
 import torch
 from torch.utils.data import DataLoader, IterableDataset, get_worker_info
 
-from lola_data.errors import LolaDataError, WorkerDied, rebuilt
+from lola_data.errors import LolaDataError, rebuilt
 from lola_data.mixture.bind import BoundMixture, bind
 from lola_data.mixture.filters import filter_mixture
 from lola_data.mixture.schedule import Schedule
@@ -32,6 +32,7 @@ from lola_data.mixture.spec import MixtureSpec, load_spec
 from lola_data.stream.assemble import Assembler
 from lola_data.stream.buffers import BatchPool, Returns, ReturnTable, copy_small
 from lola_data.stream.source import DatasetSource
+from lola_data.stream.workers import quiet_hand_over, surviving
 
 
 class StreamPlan:
@@ -168,8 +169,10 @@ class LolaDataLoader:
         returns = Returns(table) if table else None
         ds = LolaStream(self.plan, self.rank, self.world_size, self.step, remaining, table)
         extra = {"prefetch_factor": self.prefetch_factor} if self.num_workers else {}
+        if self.num_workers:
+            extra["worker_init_fn"] = quiet_hand_over
         loader = DataLoader(ds, batch_size=None, num_workers=self.num_workers, pin_memory=self.pin_memory, **extra)
-        for batch in _surviving(loader):
+        for batch in surviving(loader):
             if WORKER_ERROR in batch:
                 raise rebuilt(*batch[WORKER_ERROR])
             worker, slots = batch.pop("buffer_worker"), batch.pop("buffer_slot")
@@ -193,25 +196,6 @@ class LolaDataLoader:
                                     f"(saved {state.get(key)!r}, now {value!r}); resume with the same data flags, "
                                     f"or start over (train --fresh)")
         self.step = int(state["step"])
-
-
-def _surviving(loader: DataLoader) -> Iterator[dict]:
-    """The loader's batches; a worker's death (torch's RuntimeError, raised from the SIGCHLD
-    handler or the result queue) becomes one line. Its shared memory is anonymous, so the
-    kernel has freed it already (stream/buffers.py)."""
-    it = iter(loader)
-    while True:
-        try:
-            batch = next(it)
-        except StopIteration:
-            return
-        except RuntimeError as exc:
-            what = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
-            if not what.startswith("DataLoader worker"):
-                raise
-            raise WorkerDied(f"{what.rstrip('. ')}; the kernel's out-of-memory killer ends a process this way "
-                             f"(see dmesg): re-run with fewer workers (--workers) or a smaller batch") from None
-        yield batch
 
 
 def make_dataloader(store: str | Path, spec: MixtureSpec | str | Path, global_batch_size: int | None = None, *,
