@@ -4,8 +4,8 @@ Each batch is three storages carved into its tensors (images, history, the small
 memory inside a DataLoader worker, so handing it to the main process copies no pixels), taken
 from a `BatchPool` when the caller has one (reused memory: no page faults per batch, see
 stream/buffers.py), and filled in place through numpy views: frames go straight from the cache
-into the batch. Every field of every row is
-written, so a reused storage never shows an earlier batch's values.
+into the batch. Every field of every row is written, so a reused storage never shows an earlier
+batch's values.
 """
 
 from __future__ import annotations
