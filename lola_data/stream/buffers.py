@@ -159,13 +159,14 @@ class Returns:
         self.out: set[tuple[int, int, int]] = set()
 
     def received(self, worker: int, slots: tuple[int, ...], layout: Layout, batch: dict | None) -> None:
-        """A batch from `worker` in pool `slots` (per part), after `copy_small`; `batch` None when
-        all of it was copied (pinned), so every storage is free at once."""
+        """A batch from `worker` in pool `slots` (per part), as torch delivered it (before
+        `copy_small`); `batch` None when all of it was copied (pinned), so every storage is free
+        at once. A part whose tensors the loader then copies is free at the next `collect`."""
         for part, slot in enumerate(slots):
             if slot < 0:
                 continue
             key = (worker, part, slot)
-            if batch is None or part == layout.small:
+            if batch is None:
                 self.table.flags[key] = 0
                 continue
             self.mapped[key] = batch[layout.parts[part][0]].untyped_storage()
@@ -182,4 +183,6 @@ def copy_small(batch: dict, layout: Layout) -> None:
     consumer that keeps one (a logged index, a mask) then keeps its own bytes, nothing pooled."""
     if layout.small is not None:
         for key in layout.parts[layout.small]:
-            batch[key] = batch[key].clone()
+            # numpy's copy, not `clone()`: torch splits a copy over 32K elements across its thread
+            # pool, and waking it costs milliseconds on a busy machine (15 ms for the actions of 64)
+            batch[key] = torch.from_numpy(batch[key].numpy().copy())

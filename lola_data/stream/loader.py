@@ -176,11 +176,11 @@ class LolaDataLoader:
             if WORKER_ERROR in batch:
                 raise rebuilt(*batch[WORKER_ERROR])
             worker, slots = batch.pop("buffer_worker"), batch.pop("buffer_slot")
-            if not self.pin_memory:  # pinning copied everything already
-                copy_small(batch, layout)
             if returns:
                 returns.collect()
                 returns.received(worker, slots, layout, None if self.pin_memory else batch)
+            if not self.pin_memory:  # pinning copied everything already
+                copy_small(batch, layout)
             self.step += 1
             yield batch
             del batch
