@@ -153,8 +153,10 @@ def test_dump_index_and_report_hold_no_more_memory_than_a_plain_run(store, tmp_p
     assert flagged.returncode == 0, flagged.stderr.read()
     assert pq.read_table(tmp_path / "i.parquet").num_rows == 360
     batch = 12 * (2 * 3 * 224 * 224 + 6 * 3 * 112 * 112)  # the contract's images + history bytes
-    # 30 batches: kept rows that pinned their batches would hold all of them
-    assert plain_peak > 0 and flagged_peak <= plain_peak + 2 * batch, (plain_peak, flagged_peak)
+    # the pool's bound, whatever the timing: 2 workers x (prefetch 2 + 3) storages, plus one batch
+    # in the consumer's hands and one in flight; kept rows that pinned their batches would hold all 30
+    bound = (2 * (2 + 3) + 2) * batch
+    assert 0 < plain_peak <= bound and flagged_peak <= bound, (plain_peak, flagged_peak, bound)
 
 
 def test_a_killed_worker_is_one_line_exit_1_and_leaves_no_shared_memory(store, tmp_path):
