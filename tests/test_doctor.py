@@ -174,5 +174,5 @@ def test_a_camera_with_only_jpeg_renditions_is_checked_on_them(tmp_path):
     build_store_cache(tmp_path, options=CacheOptions(history_cameras=("primary",)), progress=False)
     rep = run_doctor(tmp_path, load_rules(None))["datasets"][0]
     found = [f for f in rep.findings if f.check == "camera_frozen"]
-    assert {f.episode for f in found} == set(p.planted)  # the wrist camera, read from its 224 JPEGs
-    assert all("wrist" in f.message and "jpeg at 1/8" in f.message for f in found)
+    assert {f.episode for f in found} == set(p.planted)  # the wrist camera, measured on its 224 JPEG rendition
+    assert all("wrist" in f.message and "224 px before JPEG" in f.message for f in found)

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from lola_data.cache import checksums, freshness, layout, render
+from lola_data.cache import checksums, frame_stats, freshness, layout, render
 from lola_data.cache.check import damage
 from lola_data.cache.repair import Unrepairable, repair
 from lola_data.cache.resize import POLICIES as RESIZE_POLICIES
@@ -62,13 +62,20 @@ def _write(reader: DatasetReader, tmp: Path, opt: layout.CacheOptions, progress:
     numeric_files = {"task_index.npy": task_index, "state.npy": state, "action.npy": action}
     if commanded is not None:
         numeric_files[layout.COMMANDED_FILE] = commanded
-    episode_crcs = {name: np.zeros(episodes, np.uint32) for name in numeric_files}
+    # the doctor's camera statistics, taken from the frames rendered here (frame_stats.py)
+    stats = {cam: np.lib.format.open_memmap(frame_stats.path(tmp, cam), "w+", np.float64,
+                                            (frames, len(frame_stats.COLUMNS))) for cam in cams}
+    stats_files = {cam: frame_stats.path(tmp, cam).name for cam in cams}
+    episode_crcs = {name: np.zeros(episodes, np.uint32) for name in [*numeric_files, *stats_files.values()]}
     own = {cam: DatasetReader(reader.root) for cam in cams}  # readers keep LRUs: one per thread
 
-    def one_camera(cam: str, e: int, length: int) -> None:
-        for size, imgs in render.renditions(own[cam], cams[cam], e, length=length, sizes=opt.renditions(cam),
-                                                policy=opt.resize).items():
+    def one_camera(cam: str, e: int, start: int, length: int) -> None:
+        sizes = opt.renditions(cam)
+        for size, imgs in render.renditions(own[cam], cams[cam], e, length=length, sizes=sizes,
+                                            policy=opt.resize).items():
             writers[cam, size].write(imgs)
+            if size == frame_stats.source_size(sizes):
+                stats[cam][start:start + length] = frame_stats.episode_stats(imgs)
 
     numeric = ["task_index"] + [k for k, d in dims.items() if d] + ([layout.COMMANDED_KEY] if commanded is not None else [])
     with ThreadPoolExecutor(max(1, min(4, len(cams)))) as pool:  # PyAV and OpenCV release the GIL
@@ -76,7 +83,7 @@ def _write(reader: DatasetReader, tmp: Path, opt: layout.CacheOptions, progress:
             start, length = (int(x) for x in rows[e])
             if rows[e, 0] != (rows[e - 1, 0] + rows[e - 1, 1] if e else 0):
                 raise StoreError(f"{reader.root}: episode {e} does not start where episode {e - 1} ends")
-            futures = [pool.submit(one_camera, cam, e, length) for cam in cams]
+            futures = [pool.submit(one_camera, cam, e, start, length) for cam in cams]
             cols = reader.frames(e, columns=numeric)
             task_index[start:start + length] = cols["task_index"]
             if dims["observation.state"]:
@@ -89,11 +96,13 @@ def _write(reader: DatasetReader, tmp: Path, opt: layout.CacheOptions, progress:
                 episode_crcs[name][e] = checksums.crc(arr[start:start + length])
             for f in futures:
                 f.result()
+            for cam, arr in stats.items():
+                episode_crcs[stats_files[cam]][e] = checksums.crc(arr[start:start + length])
     for r in own.values():
         r.close()
     for w in writers.values():
         w.close()
-    for arr in numeric_files.values():
+    for arr in [*numeric_files.values(), *stats.values()]:
         arr.flush()
     tables = {name: (checksums.EPISODE, sums) for name, sums in episode_crcs.items()}
     for (cam, size), w in writers.items():
@@ -103,7 +112,9 @@ def _write(reader: DatasetReader, tmp: Path, opt: layout.CacheOptions, progress:
     non_finite = {k: int(np.count_nonzero(~np.isfinite(a))) for k, a in (("observation.state", state), ("action", action))}
     names = {k: reader.features[k].names if k in reader.features else None for k in dims}
     return {"cameras": {cam: {"key": key, "source_shape": list(reader.features[key].shape[:2]),
-                              "renditions": {str(s): f for s, f in opt.renditions(cam).items()}}
+                              "renditions": {str(s): f for s, f in opt.renditions(cam).items()},
+                              "stats": {"file": stats_files[cam], "columns": list(frame_stats.COLUMNS),
+                                        "source": frame_stats.describe(opt.renditions(cam))}}
                         for cam, key in cams.items()},
             "state_names": names["observation.state"],
             "action_names": names["action"], "frames": frames, "episodes": episodes, "non_finite": non_finite,

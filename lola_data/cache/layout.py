@@ -11,6 +11,8 @@
   action_commanded.npy     bool [F, Da], only for datasets with `action.commanded` (False: a held value)
   <camera>.<size>.u8.npy   uint8 [F, 3, size, size], channel-first, memory-mapped   (format "raw")
   <camera>.<size>.jpg      concatenated JPEGs + <camera>.<size>.jpg.idx.npy offsets [F + 1] (format "jpeg")
+  <camera>.stats.npy       float64 [F, 3]: the doctor's per-frame mean, std and change of the
+                           camera's smallest rendition (cache/frame_stats.py)
   <file>.crc32c.npy        uint32 CRC-32C per piece of <file>: per frame of a frame file, per
                            episode of a numeric array (cache/checksums.py)
 """
@@ -24,7 +26,7 @@ from lola_data.store import layout as store_layout
 
 CACHE_DIR = f"{store_layout.SIDECAR_DIR}/cache"
 MANIFEST = "manifest.json"
-VERSION = 4  # bumped whenever the files or manifest change
+VERSION = 5  # bumped whenever the files or manifest change
 FORMATS = ("raw", "jpeg")
 COMMANDED_KEY = "action.commanded"
 COMMANDED_FILE = "action_commanded.npy"

@@ -118,6 +118,21 @@ class SampleCache:
                 self._damaged(name, f"the row range of episode {episode}")
         self._verified.add(episode)
 
+    def frame_stats(self, camera: str) -> np.ndarray:
+        """float64 [F, 3] per-frame statistics of one camera (frame_stats.py), every episode's
+        rows checked against its CRC: 24 bytes a frame, read whole."""
+        entry = self.manifest["cameras"].get(camera, {}).get("stats")
+        if entry is None:
+            raise StoreError(f"{self.dir}: no frame statistics of camera {camera!r}; run `{self.rebuild}`")
+        name = entry["file"]
+        arr = np.load(self.dir / name)
+        if self.verify:
+            table = self._table(name)
+            for e, (first, length) in enumerate(self.episodes.tolist()):
+                if checksums.crc(arr[first:first + length]) != table[e]:
+                    self._damaged(name, f"the row range of episode {e}")
+        return arr
+
     def _open(self) -> None:
         self.state = np.load(self.dir / "state.npy", mmap_mode="r")
         self.action = np.load(self.dir / "action.npy", mmap_mode="r")

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lola_data.cache import checksums, layout, render
+from lola_data.cache import checksums, frame_stats, layout, render
 from lola_data.store.reader import DatasetReader
 
 
@@ -48,14 +48,21 @@ def _pieces(reader: DatasetReader, manifest: dict, e: int, *, first: int, length
     """file name -> the episode's pieces as the build writes them, for the named files only."""
     opt, out = manifest["options"], {}
     for cam, c in manifest["cameras"].items():
-        sizes = {int(s): f for s, f in c["renditions"].items() if render.frame_file(cam, int(s), f) in names}
+        renditions = {int(s): f for s, f in c["renditions"].items()}
+        stats_file = frame_stats.path(Path(), cam).name
+        measured = frame_stats.source_size(renditions)
+        sizes = {s: f for s, f in renditions.items()
+                 if render.frame_file(cam, s, f) in names or (s == measured and stats_file in names)}
         if not sizes:
             continue
         for size, imgs in render.renditions(reader, c["key"], e, length=length, sizes=sizes, policy=opt["resize"]).items():
             name = render.frame_file(cam, size, sizes[size])
-            out[name] = ([f.tobytes() for f in render.channel_first(imgs)] if sizes[size] == "raw" else
-                         [render.encode_jpeg(img, opt["jpeg_quality"], f"{name}: frame row {first + k}")
-                          for k, img in enumerate(imgs)])
+            if name in names:
+                out[name] = ([f.tobytes() for f in render.channel_first(imgs)] if sizes[size] == "raw" else
+                             [render.encode_jpeg(img, opt["jpeg_quality"], f"{name}: frame row {first + k}")
+                              for k, img in enumerate(imgs)])
+            if size == measured and stats_file in names:
+                out[stats_file] = [frame_stats.episode_stats(imgs).tobytes()]
     numeric = {n: k for n, k in (("task_index.npy", "task_index"), ("state.npy", "observation.state"),
                                  ("action.npy", "action"), (layout.COMMANDED_FILE, layout.COMMANDED_KEY)) if n in names}
     if numeric:

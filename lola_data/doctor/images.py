@@ -1,85 +1,42 @@
-"""Camera checks on the sampling cache's small renditions: no video is decoded.
+"""Camera checks on per-frame statistics the sampling cache's build stored: no video is decoded,
+and no rendition is read.
 
-Every frame of every camera is already in the cache, resized (112 px raw by default, 224 px
-JPEG). The doctor reads the smallest raw rendition through its memory map on a 1-in-`stride`
-pixel grid (about 28 x 28 per frame) of the green plane only, or, for a camera with only JPEG
-renditions, decodes each JPEG at 1/8 scale (libjpeg's DCT scaling, no full decode). Reading is
-the cost (a 112 px frame is 37 KB, its green plane 12.5 KB), so one plane is read, not three: a
-black, blown-out, flat or repeated frame is that in green too. Per frame it keeps three numbers:
-mean brightness, pixel standard deviation, and the mean absolute difference from the frame
-before; every camera check is a rule on those. A full-resolution decode of the mp4 files, as
-the peers do on sampled windows, was rejected: it costs more than every other check together
-and still sees only the windows it samples.
+Per frame and camera the cache holds three numbers (cache/frame_stats.py): mean brightness,
+pixel standard deviation, and the mean absolute difference from the frame before, taken by the
+build on the camera's smallest raw rendition (a 28 x 28 grid of its green plane) as it wrote it.
+Every camera check is a rule on those. Reading them is 24 bytes a frame and camera.
+
+Rejected: taking the numbers from the stored renditions at doctor time (the first version): 12.5 KB
+read per frame and camera, 74 CPU-ms per 10,000 frames per camera, twice the doctor's budget.
+And a full-resolution decode of the mp4 files, as the peers do on sampled windows: it costs more
+than every other check together and still sees only the windows it samples.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
-import cv2
 import numpy as np
 
-from lola_data.cache import layout
 from lola_data.doctor.findings import NotApplicable, from_mask, runs
 from lola_data.doctor.inputs import DatasetInputs
 from lola_data.doctor.rules import Rule
-
-GRID = 28  # pixels per side that the statistics are taken on
-GREEN = 1  # the one channel read: the plane nearest luminance (0.59 of Rec. 601 luma), a third of the bytes
-CHUNK = 4096  # frames per read
 
 
 @dataclass(frozen=True)
 class CameraStats:
     camera: str
-    source: str  # the rendition read: "112 raw" or "224 jpeg at 1/8"
+    source: str  # the rendition the build measured: "112 raw", or "224 px before JPEG" without a raw one
     mean: np.ndarray  # float64 [F], in [0, 1]
     std: np.ndarray  # float64 [F]
     diff: np.ndarray  # float64 [F]: mean |frame - previous frame|; 0 on each episode's first frame
 
 
-def _grid_stats(frames: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Exact integer sums on the pixels as they are (cheaper than converting them to floats)."""
-    x = frames.reshape(len(frames), -1)
-    n = x.shape[1]
-    total = x.sum(axis=1, dtype=np.int64)
-    small = x.astype(np.int16)
-    squares = np.square(small, dtype=np.int32).sum(axis=1, dtype=np.int64)
-    mean = total / (255.0 * n)
-    std = np.sqrt(np.maximum(squares / n - (total / n) ** 2, 0)) / 255.0
-    diff = np.zeros(len(frames))
-    diff[1:] = np.abs(small[1:] - small[:-1]).sum(axis=1, dtype=np.int64) / (255.0 * n)
-    return mean, std, diff
-
-
 def camera_stats(d: DatasetInputs, camera: str) -> CameraStats:
-    cache = d.cache
-    renditions = {int(s): fmt for s, fmt in cache.manifest["cameras"][camera]["renditions"].items()}
-    raw = sorted(s for s, fmt in renditions.items() if fmt == "raw")
-    parts = []
-    if raw:
-        size = raw[0]
-        arr = np.load(layout.raw_path(cache.dir, camera, size), mmap_mode="r")
-        step = max(1, size // GRID)
-        for start in range(0, d.frames, CHUNK):
-            # the previous frame rides along so each chunk's first difference is real
-            lo = max(0, start - 1)
-            parts.append((start - lo, _grid_stats(np.ascontiguousarray(arr[lo:start + CHUNK, GREEN, ::step, ::step]))))
-        source = f"{size} raw"
-    else:
-        size = min(renditions)
-        blob, idx = layout.jpeg_paths(cache.dir, camera, size)
-        offsets = np.load(idx)
-        data = np.fromfile(blob, np.uint8)
-        small = np.stack([cv2.imdecode(data[offsets[i]:offsets[i + 1]], cv2.IMREAD_REDUCED_COLOR_8)[..., GREEN]
-                          for i in range(d.frames)]) if d.frames else np.zeros((0, 1, 1), np.uint8)
-        parts.append((0, _grid_stats(small)))
-        source = f"{size} jpeg at 1/8"
-    mean = np.concatenate([p[1][0][p[0]:] for p in parts])
-    std = np.concatenate([p[1][1][p[0]:] for p in parts])
-    diff = np.concatenate([p[1][2][p[0]:] for p in parts])
-    diff[d.first] = 0
-    return CameraStats(camera, source, mean, std, diff)
+    """The cache's statistics of one camera, checked against their CRCs as they are read."""
+    arr = d.cache.frame_stats(camera)
+    return CameraStats(camera, d.cache.manifest["cameras"][camera]["stats"]["source"],
+                       arr[:, 0], arr[:, 1], arr[:, 2])
 
 
 def _cameras(d: DatasetInputs, stats: dict[str, CameraStats]) -> list[CameraStats]:
