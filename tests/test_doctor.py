@@ -176,3 +176,30 @@ def test_a_camera_with_only_jpeg_renditions_is_checked_on_them(tmp_path):
     found = [f for f in rep.findings if f.check == "camera_frozen"]
     assert {f.episode for f in found} == set(p.planted)  # the wrist camera, measured on its 224 JPEG rendition
     assert all("wrist" in f.message and "224 px before JPEG" in f.message for f in found)
+
+
+def test_camera_statistics_are_those_of_the_stored_rendition_and_refused_when_damaged(tmp_path):
+    import numpy as np
+    from cache_damage import invert
+
+    from lola_data.cache import layout
+    from lola_data.errors import StoreError
+
+    plant(tmp_path, "clean", None, episodes=2, length=LENGTH, fps=FPS, vcodec="libx264")
+    build_store_cache(tmp_path, progress=False)
+    cache = layout.cache_dir(tmp_path / "clean")
+    stats = np.load(cache / "primary.stats.npy")
+    # the definitions in docs/doctor.md, on the stored 112 px history rendition: green plane, 28 x 28 grid
+    green = np.load(layout.raw_path(cache, "primary", 112))[:, 1, ::4, ::4].astype(np.float64) / 255
+    diff = np.abs(green[1:] - green[:-1]).mean(axis=(1, 2))
+    diff[LENGTH - 1] = 0  # episode 1's first frame has no frame before in its episode
+    assert np.allclose(stats[:, 0], green.mean(axis=(1, 2)), rtol=0, atol=1e-12)
+    assert np.allclose(stats[:, 1], green.std(axis=(1, 2)), rtol=0, atol=1e-12)
+    assert np.allclose(stats[:, 2], np.r_[0, diff], rtol=0, atol=1e-12)
+
+    head = np.load(cache / "primary.stats.npy", mmap_mode="r").offset
+    invert(cache / "primary.stats.npy", head + LENGTH * 24 + 8)  # inside episode 1's rows
+    with pytest.raises(StoreError, match=r"primary\.stats\.npy: the row range of episode 1 is damaged"):
+        run_doctor(tmp_path, load_rules(None))
+    assert build_store_cache(tmp_path, progress=False, verify=True)["clean"]["repaired"] == [1]
+    assert np.array_equal(np.load(cache / "primary.stats.npy"), stats)
