@@ -3,6 +3,7 @@ per defect class on planted data, findings on clean conversions, and time (docs/
 
     make doctor-peers      # the peers' own environment, .venv-doctor-peers (Python 3.12)
     .venv/bin/python benchmarks/bench_doctor.py [--out build/bench-doctor] [--peers a,b] [--no-peers]
+    .venv/bin/python benchmarks/bench_doctor.py --out build/bench-doctor --timing-only --repeats 20
 
 Datasets (all written through the store writer, sampling caches built as `cache build` does):
 - the planted corpus (lola_data/doctor/planted.py): one dataset per defect class, 6 episodes of
@@ -133,11 +134,12 @@ def main() -> None:
     ap.add_argument("--peers", default=",".join(doctor_peers.PEERS))
     ap.add_argument("--no-peers", action="store_true")
     ap.add_argument("--timing-only", action="store_true", help="re-measure the in-process timing into the results")
+    ap.add_argument("--repeats", type=int, default=5, help="timing runs, the least CPU kept (neighbours only add)")
     a = ap.parse_args()
     store = a.out / "store"
     if a.timing_only:
         result = json.loads(RESULTS.read_text())
-        result["timing"] = timing(store)
+        result["timing"] = timing(store, a.repeats)
         result["timing"]["command"] = "python benchmarks/bench_doctor.py " + " ".join(sys.argv[1:])
         RESULTS.write_text(json.dumps(result, indent=1) + "\n")
         print(render(result))
@@ -179,7 +181,7 @@ def main() -> None:
                                     f"{k}_ms_per_10k_frames": round(1e7 * sum(r["seconds"][k] for r in per.values())
                                                                     / sum(frames.values()), 1) for k in ("wall", "cpu")}
                                 for t, per in runs.items()},
-        "timing": timing(store),
+        "timing": timing(store, a.repeats),
         "load_average_end": list(os.getloadavg()),
     }
     RESULTS.parent.mkdir(parents=True, exist_ok=True)

@@ -6,6 +6,7 @@ Every cache file is cut into pieces by one rule per kind of file, and each piece
   frame arrays  <camera>.<size>.u8.npy   one piece per frame row (what a history read copies)
   JPEG streams  <camera>.<size>.jpg      one piece per frame, bounded by the offset table
   numeric       state, action, task_index, action_commanded   one piece per episode's rows
+  camera stats  <camera>.stats.npy     one piece per episode's rows, like the numeric arrays
   small files   episodes.npy, *.jpg.idx.npy, the tables themselves   one piece, the whole file
   .npy headers  (every array above)      one piece, bytes 0 .. the data offset
 
