@@ -13,7 +13,7 @@ of CPU-hours for 16 flipped bytes. The cost of the repair is one read of the dat
 
 Anything that is not a bad piece (a header, an offset table, a piece table, episodes.npy) or
 an episode whose new render differs from the recorded CRCs (another FFmpeg or OpenCV than the
-build's) raises `Unrepairable`, and the build starts over.
+build's), or a damaged file the render does not produce, raises `Unrepairable`, and the build starts over.
 """
 
 from __future__ import annotations
@@ -89,7 +89,10 @@ def repair(dataset_root: Path, manifest: dict) -> list[int]:
     try:
         for e, names in sorted(damaged.items()):
             first, length = (int(x) for x in episodes[e])
-            for name, pieces in _pieces(reader, manifest, e, first=first, length=length, names=names).items():
+            rendered = _pieces(reader, manifest, e, first=first, length=length, names=names)
+            if names - rendered.keys():  # a file the render does not produce: never report it repaired
+                raise Unrepairable(f"{sorted(names - rendered.keys())[0]}: episode {e} has no render to restore it")
+            for name, pieces in rendered.items():
                 table = np.load(cache / files[name]["table"], mmap_mode="r")
                 starts, ends = checksums.ranges(cache, name, files[name], episodes=episodes,
                                                 frames=int(manifest["frames"]))
