@@ -13,7 +13,7 @@ of CPU-hours for 16 flipped bytes. The cost of the repair is one read of the dat
 
 Anything that is not a bad piece (a header, an offset table, a piece table, episodes.npy) or
 an episode whose new render differs from the recorded CRCs (another FFmpeg or OpenCV than the
-build's) raises `Unrepairable`, and the build starts over.
+build's), or a damaged file the render does not produce, raises `Unrepairable`, and the build starts over.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lola_data.cache import checksums, layout, render
+from lola_data.cache import checksums, frame_stats, layout, render
 from lola_data.store.reader import DatasetReader
 
 
@@ -48,14 +48,21 @@ def _pieces(reader: DatasetReader, manifest: dict, e: int, *, first: int, length
     """file name -> the episode's pieces as the build writes them, for the named files only."""
     opt, out = manifest["options"], {}
     for cam, c in manifest["cameras"].items():
-        sizes = {int(s): f for s, f in c["renditions"].items() if render.frame_file(cam, int(s), f) in names}
+        renditions = {int(s): f for s, f in c["renditions"].items()}
+        stats_file = frame_stats.path(Path(), cam).name
+        measured = frame_stats.source_size(renditions)
+        sizes = {s: f for s, f in renditions.items()
+                 if render.frame_file(cam, s, f) in names or (s == measured and stats_file in names)}
         if not sizes:
             continue
         for size, imgs in render.renditions(reader, c["key"], e, length=length, sizes=sizes, policy=opt["resize"]).items():
             name = render.frame_file(cam, size, sizes[size])
-            out[name] = ([f.tobytes() for f in render.channel_first(imgs)] if sizes[size] == "raw" else
-                         [render.encode_jpeg(img, opt["jpeg_quality"], f"{name}: frame row {first + k}")
-                          for k, img in enumerate(imgs)])
+            if name in names:
+                out[name] = ([f.tobytes() for f in render.channel_first(imgs)] if sizes[size] == "raw" else
+                             [render.encode_jpeg(img, opt["jpeg_quality"], f"{name}: frame row {first + k}")
+                              for k, img in enumerate(imgs)])
+            if size == measured and stats_file in names:
+                out[stats_file] = [frame_stats.episode_stats(imgs).tobytes()]
     numeric = {n: k for n, k in (("task_index.npy", "task_index"), ("state.npy", "observation.state"),
                                  ("action.npy", "action"), (layout.COMMANDED_FILE, layout.COMMANDED_KEY)) if n in names}
     if numeric:
@@ -82,7 +89,10 @@ def repair(dataset_root: Path, manifest: dict) -> list[int]:
     try:
         for e, names in sorted(damaged.items()):
             first, length = (int(x) for x in episodes[e])
-            for name, pieces in _pieces(reader, manifest, e, first=first, length=length, names=names).items():
+            rendered = _pieces(reader, manifest, e, first=first, length=length, names=names)
+            if names - rendered.keys():  # a file the render does not produce: never report it repaired
+                raise Unrepairable(f"{sorted(names - rendered.keys())[0]}: episode {e} has no render to restore it")
+            for name, pieces in rendered.items():
                 table = np.load(cache / files[name]["table"], mmap_mode="r")
                 starts, ends = checksums.ranges(cache, name, files[name], episodes=episodes,
                                                 frames=int(manifest["frames"]))
