@@ -1,8 +1,9 @@
 """Every dataset `lola-data demo` writes opens in Rerun's own LeRobot loader: one recording per
 episode, one video entity per camera `inspect` lists, the state and the action, with as many
 frames per episode as the store's episode table and in total as `inspect` prints; and the demo's
-`reports/stream.rrd` reads back with Rerun's reader with one row per recorded sample; its
-`reports/mix.html` renders in headless Chromium (the README's screenshot is taken here)."""
+`reports/stream.rrd` reads back with Rerun's reader with one row per recorded sample and opens
+in Rerun's web viewer, drawn by headless Chromium; its `reports/mix.html` renders in headless
+Chromium (the README's screenshots of both are taken here)."""
 
 from __future__ import annotations
 
@@ -14,11 +15,14 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from browser_helpers import SCREENSHOTS, offsite, render
+from browser_helpers import offsite, render
 from rerun_helpers import entity_rows, recordings, rr, static_values, values
+from rerun_web import LOCAL, REFUSED, render_rrd
 
 from lola_data.cli import main
 from lola_data.demo import VIEW_SAMPLES, run
+
+rrb = rr.blueprint
 
 
 @pytest.fixture(scope="module")
@@ -70,42 +74,49 @@ def test_the_demo_stream_recording_reads_back_with_one_row_per_sample(demo):
     assert dict(images) == {p: VIEW_SAMPLES for p in ("/slots/primary", "/slots/secondary", "/slots/wrist",
                                                       "/history/strip")}
     assert entity_rows(path, "TextDocument:text")["/sample"] == VIEW_SAMPLES
-    sheet = _sheet(path, samples=(0, 1, 2))
-    assert sheet.std() > 10  # pictures, not blank tiles
-    if SCREENSHOTS:  # the README's picture of stream.rrd: its pixels as Rerun's reader returns them
-        cv2.imwrite(str(Path(SCREENSHOTS, "stream-rrd.png")), cv2.cvtColor(sheet, cv2.COLOR_RGB2BGR))
 
 
-def _image(path, entity: str, sample: int) -> np.ndarray:
-    fmt = static_values(path, entity, "Image:format")[0]
-    buffer = values(path, entity, "Image:buffer", "sample")[sample][0]
-    return np.array(buffer, np.uint8).reshape(fmt["height"], fmt["width"], 3)
+# The README's picture of stream.rrd: the demo's three view slots side by side, the history strip,
+# then the action chunk, the history offsets and the sample's text, the side panels folded away
+LAYOUT = rrb.Blueprint(
+    rrb.Vertical(
+        rrb.Horizontal(*[rrb.Spatial2DView(origin=f"slots/{s}", name=f"slots/{s}") for s in ("primary", "secondary", "wrist")]),
+        rrb.Spatial2DView(origin="history/strip", name="history/strip (oldest first)"),
+        rrb.Horizontal(rrb.TensorView(origin="actions/normalized", name="actions/normalized"),
+                       rrb.TimeSeriesView(origin="history/dt", name="history/dt (s)"),
+                       rrb.TextDocumentView(origin="sample", name="sample")),
+        row_shares=[3, 1, 2]),
+    rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"), rrb.TimePanel(state="collapsed"))
 
 
-def _sheet(path, samples) -> np.ndarray:
-    """Per sample: its text line, the three view slots, then the history strip in two rows, all
-    decoded from the .rrd by Rerun's reader (not a screenshot of the Rerun viewer, which needs a
-    GPU or a display this machine lacks)."""
-    texts = values(path, "/sample", "TextDocument:text", "sample")
-    rows = []
-    for g in samples:
-        views = np.concatenate([_image(path, f"/slots/{s}", g) for s in ("primary", "secondary", "wrist")], axis=1)
-        strip = _image(path, "/history/strip", g)
-        half = 13 * strip.shape[0]
-        hist = [strip[:, :half], np.pad(strip[:, half:], ((0, 0), (0, 2 * half - strip.shape[1]), (0, 0)),
-                                        constant_values=255)]
-        width = max(views.shape[1], half)
-        band = np.full((22, width, 3), 255, np.uint8)
-        line = texts[g][0].replace("**", "").replace("\n\n", "  |  ")
-        cv2.putText(band, f"slots primary / secondary / wrist, then history/strip (25 frames, oldest first): {line}",
-                    (4, 16), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (20, 20, 20), 1, cv2.LINE_AA)
-        parts = [band, views, *hist]
-        rows += [np.pad(p, ((0, 0), (0, width - p.shape[1]), (0, 0)), constant_values=255) for p in parts]
-        rows.append(np.full((10, width, 3), 255, np.uint8))
-    title = np.full((26, rows[0].shape[1], 3), 255, np.uint8)
-    cv2.putText(title, "reports/stream.rrd read back with rerun.chunk.RrdReader (not the Rerun viewer)", (4, 18),
-                cv2.FONT_HERSHEY_SIMPLEX, 0.55, (0, 0, 160), 1, cv2.LINE_AA)
-    return np.concatenate([title, *rows], axis=0)
+def _match(shot: np.ndarray, picture: np.ndarray, scales=np.arange(1.0, 2.51, 0.05)) -> tuple[float, float]:
+    """The best normalized correlation of `picture`, scaled as the viewer may have scaled it, anywhere in `shot`; and that scale."""
+    best = (-1.0, 1.0)
+    for s in scales:
+        t = cv2.resize(picture, None, fx=s, fy=s, interpolation=cv2.INTER_LINEAR)
+        if t.shape[0] > shot.shape[0] or t.shape[1] > shot.shape[1]:
+            break
+        best = max(best, (cv2.minMaxLoc(cv2.matchTemplate(shot, t, cv2.TM_CCOEFF_NORMED))[1], float(s)))
+    return best
+
+
+def test_the_rerun_web_viewer_shows_the_demo_stream_at_its_last_sample(demo, tmp_path):
+    """Rerun's own viewer (its web build, WebGL on the CPU) opens reports/stream.rrd and draws the
+    primary slot of the sample under its time cursor (the last one) as the file holds it."""
+    path = demo / "reports" / "stream.rrd"
+    LAYOUT.save("lola-data", tmp_path / "layout.rbl")
+    seen = render_rrd(path, tmp_path / "layout.rbl", keep_as="stream-rrd.png")
+    assert [c for c in seen["console"] if c.startswith("pageerror")] == []
+    assert {u.split("/")[2] for u in seen["requests"] if not u.startswith(LOCAL)} <= REFUSED
+    shot = cv2.cvtColor(seen["pixels"], cv2.COLOR_BGR2RGB)
+    fmt = static_values(path, "/slots/primary", "Image:format")[0]
+    primary = {g: np.array(v[0], np.uint8).reshape(fmt["height"], fmt["width"], 3)
+               for g, v in values(path, "/slots/primary", "Image:buffer", "sample").items()}
+    last = max(primary)
+    score, scale = _match(shot, primary[last])
+    assert score > 0.99, score
+    others = [g for g in primary if not np.array_equal(primary[g], primary[last])]
+    assert others and all(_match(shot, primary[g], [scale])[0] < score for g in others)
 
 
 def test_the_demo_browser_report_renders_offline_with_every_dataset(demo):
