@@ -22,10 +22,20 @@ def interleave(planes: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
     return cv2.merge([planes[0], planes[1], planes[2]], dst=out)
 
 
-def strip(frames: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-    """[N, 3, h, w] uint8 -> one [h, N*w, 3] image, the frames side by side in order."""
+def strip(frames: np.ndarray, out: np.ndarray, scratch: np.ndarray) -> np.ndarray:
+    """[N, 3, h, w] uint8 -> one [h, N*w, 3] image `out`, the frames side by side in order;
+    `scratch` is a contiguous [N, h, w, 3] array.
+
+    Each frame is interleaved on its own (its planes are contiguous, so `cv2.merge` runs at full
+    speed), then the frames' rows are laid side by side in one copy of whole rows. Rejected:
+    one merge of the planes transposed to [3, h, N*w] (numpy gathers them in a strided copy
+    first, 35% more CPU), and a merge per frame straight into `out`'s columns (OpenCV handles
+    the strided target 3x slower)."""
     n, _, h, w = frames.shape
-    return interleave(frames.transpose(1, 2, 0, 3).reshape(3, h, n * w), out)
+    for j in range(n):
+        interleave(frames[j], scratch[j])
+    out.reshape(h, n, w * 3)[:] = scratch.reshape(n, h, w * 3).transpose(1, 0, 2)
+    return out
 
 
 class _Arrow:

@@ -78,9 +78,9 @@ class StreamLogger:
             self._images(f"slots/{slot}", gidx, pixels)
         hist = batch["history"][:take].numpy()  # [n, N, 3, h, w]
         _, frames, _, h, w = hist.shape
-        pixels = np.empty((take, h, frames * w, 3), np.uint8)
+        pixels, scratch = np.empty((take, h, frames * w, 3), np.uint8), np.empty((frames, h, w, 3), np.uint8)
         for b in range(take):
-            strip(hist[b], pixels[b])
+            strip(hist[b], pixels[b], scratch)
         self._images("history/strip", gidx, pixels)
         for path, key in (("slots/mask", "image_mask"), ("history/mask", "history_mask"), ("history/dt", "history_dt")):
             rec.send_columns(path, indexes=[index],
