@@ -23,7 +23,7 @@ a time): a first version that logged its tensors so took 7x the mix's time. Each
 column-wise instead (`send_columns`, one call per entity per batch, columns built whole in
 view/columns.py), images in chunks of at most CHUNK_BYTES. What remains is the channel
 interleaving and Rerun's encoding of 1.4 MB of raw pixels per demo sample: a view of 1,000 demo
-samples takes 2.34x the mix's time, over the 2x target (benchmarks/bench_view.py,
+samples takes about 2.5x the mix's CPU, over the 2x target (benchmarks/bench_view.py,
 docs/benchmarks.md). Lossy thumbnails would be cheaper but would break "the bytes training gets".
 """
 
