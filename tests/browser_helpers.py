@@ -14,6 +14,16 @@ ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-net
 SCREENSHOTS = os.environ.get("LOLA_DATA_SCREENSHOTS")  # a folder: keep the screenshots there too (docs/img)
 
 
+def open_page(p, args: list[str], viewport, seen: dict):
+    """Debian's Chromium and a page whose console lines, page errors and requests land in `seen`."""
+    browser = p.chromium.launch(executable_path=str(CHROMIUM), args=args)
+    page = browser.new_page(viewport={"width": viewport[0], "height": viewport[1]})
+    page.on("console", lambda m: seen["console"].append(f"{m.type}: {m.text}"))
+    page.on("pageerror", lambda e: seen["console"].append(f"pageerror: {e}"))
+    page.on("request", lambda r: seen["requests"].append(r.url))
+    return browser, page
+
+
 def render(html: Path, evaluate: str = "() => null", viewport=(1400, 1000), keep_as: str | None = None) -> dict:
     """Open `html` and wait for its own image check; returns console lines, requested URLs, what
     `evaluate` returned, and a PNG screenshot of the first screen."""
@@ -21,11 +31,7 @@ def render(html: Path, evaluate: str = "() => null", viewport=(1400, 1000), keep
         pytest.skip(f"{CHROMIUM} is missing: `apt-get install -y chromium` (make test does)")
     seen: dict = {"console": [], "requests": []}
     with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=str(CHROMIUM), args=ARGS)
-        page = browser.new_page(viewport={"width": viewport[0], "height": viewport[1]})
-        page.on("console", lambda m: seen["console"].append(f"{m.type}: {m.text}"))
-        page.on("pageerror", lambda e: seen["console"].append(f"pageerror: {e}"))
-        page.on("request", lambda r: seen["requests"].append(r.url))
+        browser, page = open_page(p, ARGS, viewport, seen)
         page.goto(Path(html).absolute().as_uri())
         page.wait_for_load_state("load")
         page.wait_for_function("document.body.hasAttribute('data-images-ok')")

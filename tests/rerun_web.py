@@ -20,11 +20,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from browser_helpers import CHROMIUM, SCREENSHOTS, sync_playwright
+from browser_helpers import CHROMIUM, SCREENSHOTS, open_page, sync_playwright
 
 ARGS = ["--headless", "--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
         "--ignore-gpu-blocklist", "--disable-background-networking", "--disable-component-update", "--disable-sync"]
 LOCAL = "http://127.0.0.1:"
+SHOT_MS = 120_000
 # what the viewer page asks of the internet, refused here: its web font and its examples list
 REFUSED = {"fonts.googleapis.com", "app.rerun.io"}
 
@@ -53,11 +54,12 @@ def _pixels(png: bytes) -> np.ndarray:
     return cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR)
 
 
-def render_rrd(*files: Path, viewport=(1400, 900), keep_as: str | None = None, seconds: float = 150) -> dict:
+def render_rrd(*files: Path, viewport=(1400, 900), keep_as: str | None = None, seconds: float = 300) -> dict:
     """Serve `files` (an .rrd, optionally a .rbl blueprint) and screenshot the web viewer once it
     has settled: polled every 2 s until three shots in a row are identical and differ from the
-    first (the viewer's loading screen). Returns the final PNG, the first one, the console lines
-    and every URL the page requested."""
+    first (the viewer's loading screen). SwiftShader draws every frame on the CPU, so on a loaded
+    machine one screenshot can take well over Playwright's default 30 s; each gets SHOT_MS.
+    Returns the final PNG, the first one, the console lines and every URL the page requested."""
     if not CHROMIUM.exists():
         pytest.skip(f"{CHROMIUM} is missing: `apt-get install -y chromium` (make test does)")
     web, grpc = _free_port(), _free_port()
@@ -70,18 +72,14 @@ def render_rrd(*files: Path, viewport=(1400, 900), keep_as: str | None = None, s
         _wait_for_port(grpc, server)
         url = f"{LOCAL}{web}/?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A{grpc}%2Fproxy&renderer=webgl"
         with sync_playwright() as p:
-            browser = p.chromium.launch(executable_path=str(CHROMIUM), args=ARGS)
-            page = browser.new_page(viewport={"width": viewport[0], "height": viewport[1]})
-            page.on("console", lambda m: seen["console"].append(f"{m.type}: {m.text}"))
-            page.on("pageerror", lambda e: seen["console"].append(f"pageerror: {e}"))
-            page.on("request", lambda r: seen["requests"].append(r.url))
+            browser, page = open_page(p, ARGS, viewport, seen)
             page.route("**/*", lambda r: r.continue_() if r.request.url.startswith(LOCAL) else r.abort())
             page.goto(url)
-            shots = [page.screenshot()]
+            shots = [page.screenshot(timeout=SHOT_MS)]
             deadline = time.monotonic() + seconds
             while time.monotonic() < deadline:
                 time.sleep(2)
-                shots.append(page.screenshot())
+                shots.append(page.screenshot(timeout=SHOT_MS))
                 last = shots[-3:]
                 if len(shots) > 3 and last[0] == last[1] == last[2] != shots[0]:
                     break
