@@ -24,6 +24,20 @@ def open_page(p, args: list[str], viewport, seen: dict):
     return browser, page
 
 
+def _screenshot(page, tries: int = 3) -> bytes:
+    """A PNG of the first screen. Headless Chromium now and then answers "Unable to capture
+    screenshot" when no compositor frame is ready yet (seen once per full suite run, never alone):
+    ask again after a frame's wait, and fail on the last try."""
+    for attempt in range(tries):
+        try:
+            return page.screenshot(full_page=False)
+        except Exception as e:  # playwright's Error; anything else re-raises below too
+            if attempt == tries - 1 or "Unable to capture screenshot" not in str(e):
+                raise
+            page.wait_for_timeout(500)
+    raise AssertionError("unreachable")
+
+
 def render(html: Path, evaluate: str = "() => null", viewport=(1400, 1000), keep_as: str | None = None) -> dict:
     """Open `html` and wait for its own image check; returns console lines, requested URLs, what
     `evaluate` returned, and a PNG screenshot of the first screen."""
@@ -37,7 +51,7 @@ def render(html: Path, evaluate: str = "() => null", viewport=(1400, 1000), keep
         page.wait_for_function("document.body.hasAttribute('data-images-ok')")
         seen["images_ok"] = page.evaluate("document.body.dataset.imagesOk")
         seen["dom"] = page.evaluate(evaluate)
-        seen["shot"] = page.screenshot(full_page=False)
+        seen["shot"] = _screenshot(page)
         browser.close()
     if SCREENSHOTS and keep_as:
         Path(SCREENSHOTS, keep_as).write_bytes(seen["shot"])
