@@ -27,19 +27,15 @@ def _cache_build(args: argparse.Namespace) -> None:
                        history_format=args.history_format, resize=args.resize, jpeg_quality=args.jpeg_quality,
                        history_cameras=tuple(args.history_cameras) if args.history_cameras else None)
 
-    def manifest_id(name: str) -> tuple[int, int] | None:  # a build writes a new manifest; a fresh cache keeps its own
-        path = cache_dir(store / name) / MANIFEST
-        return (path.stat().st_ino, path.stat().st_mtime_ns) if path.exists() else None
-
-    before = {n: manifest_id(n) for n in (datasets or names)}
     for name, m in build_store_cache(store, datasets, opt, force=args.force, verify=args.verify).items():
         total = sum(m["bytes"].values())
         summary = f"{m['frames']} frames, {len(m['cameras'])} cameras, {total / 2**20:.1f} MiB"
         if m.get("repaired"):
             print(f"ok  {name}: repaired episode {', '.join(map(str, m['repaired']))} in place "
                   f"(every other piece verified by its CRC)")
-        elif before[name] is not None and before[name] == manifest_id(name):
-            built = time.strftime("%Y-%m-%d %H:%M", time.localtime(before[name][1] / 1e9))
+        elif m.get("kept"):
+            manifest = cache_dir(store / name) / MANIFEST
+            built = time.strftime("%Y-%m-%d %H:%M", time.localtime(manifest.stat().st_mtime))
             checked = "every byte verified by its CRC" if args.verify else "--verify reads every byte"
             print(f"ok  {name}: cache already fresh, nothing to do ({summary}, built {built}; {checked}; "
                   f"--force rebuilds it)")

@@ -138,8 +138,8 @@ def _check(opt: layout.CacheOptions) -> None:
 
 
 def _up_to_date(root: Path, opt: layout.CacheOptions, *, verify: bool) -> dict | None:
-    """The installed manifest when the cache is fresh and intact (after repairing damaged episodes
-    in place where `verify` found some), None when it must be built."""
+    """The installed manifest, marked "kept", when the cache is fresh and intact (after repairing
+    damaged episodes in place where `verify` found some), None when it must be built."""
     final = layout.cache_dir(root)
     if not (final / layout.MANIFEST).exists():
         return None
@@ -152,6 +152,7 @@ def _up_to_date(root: Path, opt: layout.CacheOptions, *, verify: bool) -> dict |
     if problems:
         print(f"lola-data: warning: {final}: {problems[0]}; rebuilding the whole cache", file=sys.stderr)
         return None
+    old = old | {"kept": True}
     if not verify:
         return old
     try:
@@ -165,8 +166,8 @@ def _up_to_date(root: Path, opt: layout.CacheOptions, *, verify: bool) -> dict |
 def build_cache(dataset_root: str | Path, options: layout.CacheOptions | None = None, *, progress: bool = True,
                 force: bool = False, verify: bool = False) -> dict:
     """Build (or rebuild when stale or built with other options) one dataset's cache; returns its
-    manifest. `verify` reads every checksum of a fresh cache and repairs its damaged episodes in
-    place (the manifest returned then lists them under "repaired")."""
+    manifest. A fresh cache is kept (the manifest returned says "kept": True); `verify` reads every
+    checksum of one and repairs its damaged episodes in place (then listed under "repaired")."""
     root = Path(dataset_root)
     opt = options or layout.CacheOptions()
     _check(opt)
